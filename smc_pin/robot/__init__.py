@@ -1,0 +1,16 @@
+"""Robot loading: any URDF (a path, a name in `robots/`, or an example-robot-data name)."""
+
+from smc_pin.robot.registry import RobotEntry, example_robot_data_share, known_robots
+from smc_pin.robot.robot import Robot, load_robot
+from smc_pin.robot.urdf_tools import check_urdf, read_urdf, write_payload_urdf
+
+__all__ = [
+    "Robot",
+    "RobotEntry",
+    "check_urdf",
+    "example_robot_data_share",
+    "known_robots",
+    "load_robot",
+    "read_urdf",
+    "write_payload_urdf",
+]
