@@ -58,7 +58,16 @@ EXAMPLE_ROBOTS: dict[str, tuple[str, dict[str, float], str]] = {
     "ur5": ("ur_description/urdf/ur5_robot.urdf", {}, "Universal Robots UR5, 6 joints"),
     "ur10": ("ur_description/urdf/ur10_robot.urdf", {}, "Universal Robots UR10, 6 joints"),
     "xarm7": ("xarm_description/urdf/xarm7.urdf", {}, "UFactory xArm 7, 7 joints"),
-    "z1": ("z1_description/urdf/z1.urdf", {}, "Unitree Z1, 6 joints + gripper joint"),
+    "z1": (
+        "z1_description/urdf/z1.urdf",
+        {"jointGripper": 0.0},
+        "Unitree Z1, 6 joints (gripper locked at 0)",
+    ),
+    "z1_gripper": (
+        "z1_description/urdf/z1.urdf",
+        {},
+        "Unitree Z1, 6 joints + its gripper joint",
+    ),
     "so100": ("so_arm_description/urdf/so100.urdf", {}, "SO-100 arm, 5 joints + gripper joint"),
     "so101": ("so_arm_description/urdf/so101.urdf", {}, "SO-101 arm, 5 joints + gripper joint"),
     "double_pendulum": (

@@ -1,0 +1,72 @@
+"""`JointController`: the interface every joint-space controller offers the simulator."""
+
+from __future__ import annotations
+
+import abc
+
+import numpy as np
+import numpy.typing as npt
+
+from smc_pin.robot import Robot
+
+__all__ = ["JointController"]
+
+
+class JointController(abc.ABC):
+    """A controller called once per control period with the measured state and the reference.
+
+    Attributes:
+        robot: the controller's model of the arm (not the plant).
+    """
+
+    robot: Robot
+
+    @property
+    def nq(self) -> int:
+        """Size of a configuration."""
+        return self.robot.nq
+
+    @property
+    def nv(self) -> int:
+        """Number of joints (size of a torque)."""
+        return self.robot.nv
+
+    @abc.abstractmethod
+    def step(
+        self,
+        q: npt.ArrayLike,
+        v: npt.ArrayLike,
+        q_d: npt.ArrayLike,
+        v_d: npt.ArrayLike,
+        a_d: npt.ArrayLike,
+        dt: float,
+    ) -> np.ndarray:
+        """One control period: the joint torque `(nv,)` [N·m] to hold for `dt` [s].
+
+        Args:
+            q: measured configuration `(nq,)`.
+            v: measured velocity `(nv,)` [rad/s].
+            q_d: desired configuration `(nq,)`.
+            v_d: desired velocity `(nv,)` [rad/s].
+            a_d: desired acceleration `(nv,)` [rad/s²].
+            dt: the control period [s]; adaptive controllers integrate their laws over it.
+        """
+
+    @abc.abstractmethod
+    def reset(self) -> None:
+        """Return to the initial state (initial estimates, zero sliding variable)."""
+
+    @property
+    def s(self) -> np.ndarray:
+        """The sliding variable `(nv,)` [rad/s] of the last step (zeros if none)."""
+        return np.zeros(self.nv)
+
+    @property
+    def eta(self) -> np.ndarray:
+        """The bound estimates η̂ `(m,)` of the last step (empty for controllers without)."""
+        return np.zeros(0)
+
+    @property
+    def sigma(self) -> np.ndarray:
+        """The robust gains (σ̂0, σ̂1) `(2,)` (zeros for controllers without)."""
+        return np.zeros(2)

@@ -1,0 +1,83 @@
+"""Gains from the model and the control period, for `JointSMC.auto` (see docs/gains.md)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import pinocchio as pin
+
+from smc_pin._validation import as_vector
+from smc_pin.regressor import Regressor
+
+__all__ = ["auto_joint_gains", "regressor_column_scales"]
+
+
+def regressor_column_scales(
+    regressor: Regressor,
+    q_ref: npt.ArrayLike | None = None,
+    *,
+    spread: float = 0.5,
+    speed: float = 1.0,
+    n_samples: int = 32,
+    seed: int = 0,
+) -> np.ndarray:
+    """RMS of each column of Φ `(m,)` over states near `q_ref`.
+
+    States: `q = q_ref ⊕ U(−spread, spread)`, `q̇`, `q̇_r` and `q̈_r` normal with standard
+    deviation `speed` [rad/s, rad/s²]; seeded.
+    """
+    robot = regressor.robot
+    rng = np.random.default_rng(seed)
+    q0 = robot.neutral() if q_ref is None else as_vector(q_ref, robot.nq, "q_ref")
+    phi = np.empty((robot.nv, regressor.n_params))
+    acc = np.zeros(regressor.n_params)
+    for _ in range(n_samples):
+        q = np.asarray(pin.integrate(robot.model, q0, rng.uniform(-spread, spread, robot.nv)))
+        v, v_r, a_r = speed * rng.standard_normal((3, robot.nv))
+        regressor.compute_into(q, v, v_r, a_r, phi)
+        acc += np.sum(phi * phi, axis=0)
+    return np.sqrt(acc / (n_samples * robot.nv))
+
+
+def auto_joint_gains(
+    regressor: Regressor,
+    control_dt: float,
+    *,
+    q_ref: npt.ArrayLike | None = None,
+) -> dict[str, Any]:
+    """Every gain of `JointSMC` from the model and the control period `dt` [s].
+
+    The reasoning is in docs/gains.md. In short, with the rates capped at their 1 kHz values:
+
+    - `Λ = λ I`, `λ = min(100, 0.1 / dt)` [1/s];
+    - `K_d = k M(q)` (inertia-scaled, the model's inertia at the current configuration),
+      `k = min(500, 0.5 / dt)` [1/s]: the same bandwidth on every joint, whatever its inertia;
+    - boundary layer `φ = 0.02` [rad/s] on every joint, widened online so that the switching
+      term adds at most `min(400, 0.4 / dt)` [1/s] of bandwidth (`layer_bandwidth`);
+    - nominal parameters from the controller's URDF; η̂ bounds `abs(α − α₀)`;
+    - `η̂(0)_i = 0.02 a_i` and `Γ_i = a_i / (c_i φ)`, `a_i = max(abs(α₀_i), 1e-3 max abs(α₀))`
+      the parameter's scale and `c_i` the RMS of column i of Φ near `q_ref`;
+    - torque limits from the URDF's effort limits when every joint has one.
+    """
+    dt = float(control_dt)
+    robot = regressor.robot
+    alpha0 = regressor.parameters()
+    scale = np.maximum(np.abs(alpha0), 1e-3 * float(np.max(np.abs(alpha0))))
+    cols = np.maximum(regressor_column_scales(regressor, q_ref), 1e-9)
+    phi = 0.02
+    effort = robot.effort_limit
+    has_limits = bool(np.all(effort > 0) and np.all(np.isfinite(effort)))
+    return {
+        "Lambda": min(100.0, 0.1 / dt),
+        "Kd": min(500.0, 0.5 / dt),
+        "inertia_scaled": True,
+        "Gamma": scale / (cols * phi),
+        "eta0": 0.02 * scale,
+        "boundary_layer": phi,
+        "layer_bandwidth": min(400.0, 0.4 / dt),
+        "robust": None,
+        "nominal": alpha0,
+        "torque_limit": effort if has_limits else None,
+    }

@@ -1,0 +1,76 @@
+"""`SimulationResult`: the sampled closed loop, savable to `.npz`."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["SimulationResult"]
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """A closed-loop run sampled at the control period.
+
+    Attributes:
+        t: sample times `(N,)` [s].
+        q: plant configurations `(N, nq)`.
+        v: plant velocities `(N, nv)` [rad/s].
+        q_d: desired configurations `(N, nq)`.
+        v_d: desired velocities `(N, nv)` [rad/s].
+        q_error: tracking error `q ⊖ q_d` `(N, nv)` [rad] (`pin.difference`).
+        u: applied torques `(N, nv)` [N·m], held over each control period.
+        s: sliding variables `(N, nv)` [rad/s].
+        eta: bound estimates η̂ `(N, m)` (m = 0 for controllers without).
+        sigma: robust gains (σ̂0, σ̂1) `(N, 2)`.
+        control_dt: the control period [s].
+        plant_dt: the plant's integration step [s].
+        info: free-form description (robot, controller, case), JSON-friendly.
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    q_d: np.ndarray
+    v_d: np.ndarray
+    q_error: np.ndarray
+    u: np.ndarray
+    s: np.ndarray
+    eta: np.ndarray
+    sigma: np.ndarray
+    control_dt: float
+    plant_dt: float
+    info: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def duration(self) -> float:
+        """Length of the run [s]."""
+        return float(self.t[-1] - self.t[0]) if len(self.t) > 1 else 0.0
+
+    def save(self, path: str | Path) -> Path:
+        """Write every field to a compressed `.npz` file; `info` is stored as JSON text."""
+        import json
+
+        arrays = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "info"}
+        out = Path(path)
+        np.savez_compressed(out, info=np.array(json.dumps(self.info)), **arrays)
+        return out if out.suffix == ".npz" else out.with_name(out.name + ".npz")
+
+    @classmethod
+    def load(cls, path: str | Path) -> SimulationResult:
+        """Read a result written by `save`."""
+        import json
+
+        with np.load(Path(path), allow_pickle=False) as data:
+            kwargs: dict[str, Any] = {}
+            for f in fields(cls):
+                if f.name == "info":
+                    kwargs["info"] = json.loads(str(data["info"]))
+                elif f.name in ("control_dt", "plant_dt"):
+                    kwargs[f.name] = float(data[f.name])
+                else:
+                    kwargs[f.name] = np.array(data[f.name])
+        return cls(**kwargs)
