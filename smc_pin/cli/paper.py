@@ -1,0 +1,116 @@
+"""`smc-pin paper`: reproduce Sec. V of the paper (metrics.json, figures, a table)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+from tqdm import tqdm
+
+from smc_pin.plots import paper_figures
+from smc_pin.simulation import SimulationResult
+from smc_pin.simulation.paper import (
+    PAPER_CASES,
+    PAPER_DURATION,
+    PAPER_REGRESSORS,
+    paper_metrics,
+    run_paper_case,
+)
+
+__all__ = ["add_parser", "format_table", "run"]
+
+_CHOICES = {
+    "nominal": ["nominal"],
+    "load": ["load"],
+    "boundary": ["boundary"],
+    "robust": ["robust", "plain_friction"],
+    "all": list(PAPER_CASES),
+}
+
+
+def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Register `paper`."""
+    parser = subparsers.add_parser(
+        "paper",
+        help="reproduce the paper's Sec. V (two-link arm): metrics.json, figures, table",
+        description=(
+            "Reproduce Sec. V of Su & Leung (1993) on su_leung_2link: 10 s, control and "
+            "integration step 1e-4 s, the paper's gains and initial conditions."
+        ),
+    )
+    parser.add_argument("--case", choices=sorted(_CHOICES), default="all")
+    parser.add_argument("--out", type=Path, default=Path("out/paper"), help="output folder")
+    parser.add_argument("--regressor", choices=PAPER_REGRESSORS, default="paper")
+    parser.add_argument(
+        "--duration", type=float, default=PAPER_DURATION, help="simulated time [s] (paper: 10)"
+    )
+    parser.add_argument(
+        "--jobs", type=int, default=os.cpu_count() or 1, help="cases run in parallel"
+    )
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.set_defaults(func=run)
+
+
+def _run_one(args: tuple[str, str, float]) -> tuple[str, SimulationResult]:
+    name, regressor, duration = args
+    return name, run_paper_case(name, regressor, duration=duration)
+
+
+def format_table(metrics: dict[str, dict[str, Any]]) -> str:
+    """A plain-text table of the metrics of each case."""
+
+    def fmt(values: list[float], digits: int) -> str:
+        return " ".join(f"{v:.{digits}g}" for v in values)
+
+    header = f"{'case':<15} {'t_conv 1° [s]':>13}  {'RMS t≥5s [°]':<20} {'max|u| [N·m]':<16} "
+    header += "TV(u) [N·m/s]"
+    lines = [header, "-" * len(header)]
+    for name, m in metrics.items():
+        t_conv = m["t_converge_1deg"]
+        lines.append(
+            f"{name:<15} {('never' if t_conv is None else f'{t_conv:.3f}'):>13}  "
+            f"{fmt(m['rms_deg_after_5s'], 3):<20} {fmt(m['max_abs_torque'], 4):<16} "
+            f"{fmt(m['torque_variation_per_s'], 3)}"
+        )
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the chosen cases, write `metrics.json`, `<case>.npz` and the figures, print a table."""
+    names = _CHOICES[args.case]
+    out: Path = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    start = time.perf_counter()
+    work = [(name, args.regressor, float(args.duration)) for name in names]
+    results: dict[str, SimulationResult] = {}
+    bar = tqdm(total=len(work), desc="paper cases", unit="case", disable=args.quiet)
+    jobs = max(1, min(int(args.jobs), len(work)))
+    try:
+        if jobs == 1:
+            for item in work:
+                name, result = _run_one(item)
+                results[name] = result
+                bar.update(1)
+        else:
+            with ProcessPoolExecutor(max_workers=jobs) as pool:
+                for name, result in pool.map(_run_one, work):
+                    results[name] = result
+                    bar.update(1)
+    finally:
+        bar.close()
+    metrics = {name: paper_metrics(results[name]) for name in names}
+    (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
+    for name, result in results.items():
+        result.save(out / f"{name}.npz")
+    figures = paper_figures(results, out)
+    print(format_table(metrics))
+    print(
+        f"\nwrote {out / 'metrics.json'}, {len(results)} .npz and {len(figures)} figures to {out}/ "
+        f"in {time.perf_counter() - start:.1f} s (regressor: {args.regressor})"
+    )
+    return 0
