@@ -103,7 +103,8 @@ def run(args: argparse.Namespace) -> int:
                     bar.update(1)
     finally:
         bar.close()
-    metrics = {name: paper_metrics(results[name]) for name in names}
+    t_after = min(5.0, 0.5 * float(args.duration))  # shorter runs (CI) use their second half
+    metrics = {name: paper_metrics(results[name], t_after) for name in names}
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
     for name, result in results.items():
         result.save(out / f"{name}.npz")
