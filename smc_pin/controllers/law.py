@@ -14,6 +14,10 @@ returns the torque and integrates the adaptation laws over the period:
 
 The adaptation is integrated by explicit Euler over the control period, after the torque has
 been computed with the current estimates.
+
+Beyond the paper, for sampled control on real arms: `inertia_scaled` gains (`K_d = L K Lᵀ` with
+the model's `M(q) = L Lᵀ`), a `layer_bandwidth` that widens the layer in `y` when the switching
+term's gain would exceed what the control rate supports, and torque limits with anti-windup.
 """
 
 from __future__ import annotations
@@ -247,11 +251,14 @@ class BoundEstimationLaw:
         np.dot(self.Kd, s_fb, out=self._tmp)
         out -= self._tmp
         if self.robust is not None:
-            out -= self.sigma[0] * s_fb
+            np.multiply(s_fb, self.sigma[0], out=self._tmp)
+            out -= self._tmp
             if phi is None:
-                out -= self.sigma[1] * np.sign(s)
+                np.sign(s, out=self._tmp)
             else:
-                out -= self.sigma[1] * self._sat_s
+                self._tmp[:] = self._sat_s
+            self._tmp *= self.sigma[1]
+            out -= self._tmp
         if self.torque_limit is not None:
             np.abs(out, out=self._tmp)
             np.divide(self._tmp, self.torque_limit, out=self._tmp)
