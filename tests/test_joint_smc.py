@@ -342,6 +342,74 @@ def test_explicit_nominal_vector_and_bad_nominal():
         _paper_controller(nominal="cad")
 
 
+def test_torque_limit_scales_whole_vector_and_freezes_adaptation():
+    limit = np.array([0.5, 0.2])
+    ctrl = _paper_controller(torque_limit=limit)
+    free = _paper_controller()
+    rng = np.random.default_rng(53)
+    q, v, q_d, v_d, a_d = _random_paper_state(rng)
+    u = ctrl.step(q, v, q_d, v_d, a_d, 1e-3)
+    u_free = free.step(q, v, q_d, v_d, a_d, 1e-3)
+    excess = np.max(np.abs(u_free) / limit)
+    assert excess > 1.0 and ctrl.saturated
+    np.testing.assert_allclose(u, u_free / excess, atol=1e-12)  # same direction, on the limit
+    np.testing.assert_array_equal(ctrl.eta, ETA0)  # anti-windup
+    # a small error: no saturation, the plain law and its adaptation
+    _, _, v_r, _ = _hand_kinematics(q, v, q_d, v_d, a_d, LAMBDA * np.eye(2))
+    big = _paper_controller(torque_limit=1e6)
+    u = big.step(q, v_r + 1e-3, q_d, v_d, a_d, 1e-3)
+    free = _paper_controller()
+    np.testing.assert_allclose(u, free.step(q, v_r + 1e-3, q_d, v_d, a_d, 1e-3), atol=1e-12)
+    assert not big.saturated
+    np.testing.assert_allclose(big.eta, free.eta, atol=1e-15)
+
+
+def test_inertia_scaled_kd_is_k_times_model_inertia():
+    robot = _paper_arm()
+    ctrl = _paper_controller(Kd=5.0, inertia_scaled=True)
+    rng = np.random.default_rng(54)
+    for _ in range(3):
+        q, v, q_d, v_d, a_d = _random_paper_state(rng)
+        u = ctrl.step(q, v, q_d, v_d, a_d, 1e-3)
+        M = _full_inertia(robot, q)
+        np.testing.assert_allclose(ctrl.Kd, 5.0 * M, atol=1e-12)
+        _, s, v_r, a_r = _hand_kinematics(q, v, q_d, v_d, a_d, LAMBDA * np.eye(2))
+        Phi = _paper_phi(q, v, v_r, a_r)
+        expected = Phi @ (-ctrl.law.eta0 * np.sign(Phi.T @ s)) - 5.0 * M @ s
+        np.testing.assert_allclose(u, expected, atol=1e-9)
+        ctrl.reset()
+
+
+def test_layer_bandwidth_widens_the_layer_by_hand():
+    robot = _paper_arm()
+    phi = np.array([0.05, 0.08])
+    M_ref = _full_inertia(robot, np.array([-1.0, 0.5]))
+    bandwidth = 20.0
+    ctrl = _paper_controller(
+        boundary_layer=phi, layer_bandwidth=bandwidth, layer_inertia=M_ref, eta0=[5.0, 3.0, 4.0]
+    )
+    L_inv = np.linalg.inv(np.linalg.cholesky(M_ref))
+    rng = np.random.default_rng(55)
+    widened = 0
+    for _ in range(5):
+        q, v, q_d, v_d, a_d = _random_paper_state(rng)
+        _, _, v_r, _ = _hand_kinematics(q, v, q_d, v_d, a_d, LAMBDA * np.eye(2))
+        s = rng.uniform(-0.5, 0.5, 2) * phi  # inside the layer: no adaptation
+        u = ctrl.step(q, v_r + s, q_d, v_d, a_d, 1e-3)
+        Phi = _paper_phi(q, v_r + s, v_r, a_d - LAMBDA * (v_r + s - v_d))
+        eps = np.abs(Phi).T @ phi
+        eta = np.array([5.0, 3.0, 4.0])
+        W = L_inv @ Phi
+        norm = np.linalg.norm((W * (eta / eps)) @ W.T)
+        if norm > bandwidth:
+            eps = eps * norm / bandwidth
+            widened += 1
+        W_gain = np.linalg.norm((W * (eta / eps)) @ W.T)
+        assert W_gain <= bandwidth * (1 + 1e-9)
+        np.testing.assert_allclose(u, Phi @ (-eta * np.clip(Phi.T @ s / eps, -1, 1)), atol=1e-10)
+    assert widened > 0
+
+
 # --- 3. error sign and continuous joints --------------------------------------------------
 def _wrap(x):
     return (np.asarray(x) + math.pi) % (2.0 * math.pi) - math.pi
@@ -729,14 +797,14 @@ def test_boundary_layer_removes_chattering_and_stops_adaptation(paper_runs):
 def test_robust_law_beats_plain_under_friction():
     friction = Friction(viscous=3.0, coulomb=2.0)
     disturbance = sinusoidal_disturbance(2.0, 5.0, 2)
-    rms = {}
+    rms, peak = {}, {}
     for key, robust in (("plain", None), ("robust", RobustGains(zeta0=5.0, zeta1=5.0))):
         ctrl = _paper_controller(robust=robust)
         res = simulate(
             _paper_arm(),
             ctrl,
             PaperTrajectory(),
-            3.0,
+            4.0,
             control_dt=DT_FINE,
             plant_dt=DT_FINE,
             integrator="semi_implicit_euler",
@@ -745,11 +813,16 @@ def test_robust_law_beats_plain_under_friction():
             disturbance=disturbance,
             progress=False,
         )
-        err = res.q_error[_after(res, 2.0)]
+        # both have converged after 2 s; the plain law loses the sliding mode on joint 2 as
+        # Coulomb friction and the disturbance outgrow its switching gain Σ η̂_i abs(Φ_2i)
+        assert np.degrees(np.abs(res.q_error[_after(res, 2.0)])).max() < 2.0
+        err = res.q_error[_after(res, 3.0)]
         rms[key] = float(np.sqrt(np.mean(err**2)))
+        peak[key] = float(np.abs(err).max())
         if robust is not None:
             assert np.all(res.sigma[-1] > 0)
-    assert rms["robust"] < 0.7 * rms["plain"]
+    assert rms["robust"] < 0.5 * rms["plain"]
+    assert peak["robust"] < 0.5 * peak["plain"]
 
 
 # --- 9. JointSMC.auto on 6/7-joint arms ---------------------------------------------------------

@@ -1,19 +1,24 @@
-"""`JointController`: the interface every joint-space controller offers the simulator."""
+"""`Controller`: the interface every controller offers the simulator, and `JointController`.
+
+A controller is called once per control period with the measured state, a reference (joint:
+`q_d, v_d, a_d`; Cartesian: `x_d, ẋ_d, ẍ_d`) and the period `dt`, and returns the torque.
+"""
 
 from __future__ import annotations
 
 import abc
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
 from smc_pin.robot import Robot
 
-__all__ = ["JointController"]
+__all__ = ["Controller", "JointController"]
 
 
-class JointController(abc.ABC):
-    """A controller called once per control period with the measured state and the reference.
+class Controller(abc.ABC):
+    """A controller called once per control period.
 
     Attributes:
         robot: the controller's model of the arm (not the plant).
@@ -33,22 +38,16 @@ class JointController(abc.ABC):
 
     @abc.abstractmethod
     def step(
-        self,
-        q: npt.ArrayLike,
-        v: npt.ArrayLike,
-        q_d: npt.ArrayLike,
-        v_d: npt.ArrayLike,
-        a_d: npt.ArrayLike,
-        dt: float,
+        self, q: npt.ArrayLike, v: npt.ArrayLike, x_d: Any, xdot_d: Any, xddot_d: Any, dt: float
     ) -> np.ndarray:
         """One control period: the joint torque `(nv,)` [N·m] to hold for `dt` [s].
 
         Args:
             q: measured configuration `(nq,)`.
             v: measured velocity `(nv,)` [rad/s].
-            q_d: desired configuration `(nq,)`.
-            v_d: desired velocity `(nv,)` [rad/s].
-            a_d: desired acceleration `(nv,)` [rad/s²].
+            x_d: desired position (joint: `q_d (nq,)`; Cartesian: a point or a pose).
+            xdot_d: desired velocity (joint: `(nv,)` [rad/s]; Cartesian: a twist).
+            xddot_d: desired acceleration (joint: `(nv,)` [rad/s²]; Cartesian: `(6,)`).
             dt: the control period [s]; adaptive controllers integrate their laws over it.
         """
 
@@ -70,3 +69,28 @@ class JointController(abc.ABC):
     def sigma(self) -> np.ndarray:
         """The robust gains (σ̂0, σ̂1) `(2,)` (zeros for controllers without)."""
         return np.zeros(2)
+
+
+class JointController(Controller):
+    """A controller tracking a joint reference: `step(q, v, q_d, v_d, a_d, dt)`."""
+
+    @abc.abstractmethod
+    def step(
+        self,
+        q: npt.ArrayLike,
+        v: npt.ArrayLike,
+        q_d: npt.ArrayLike,
+        v_d: npt.ArrayLike,
+        a_d: npt.ArrayLike,
+        dt: float,
+    ) -> np.ndarray:
+        """One control period: the joint torque `(nv,)` [N·m] to hold for `dt` [s].
+
+        Args:
+            q: measured configuration `(nq,)`.
+            v: measured velocity `(nv,)` [rad/s].
+            q_d: desired configuration `(nq,)`.
+            v_d: desired velocity `(nv,)` [rad/s].
+            a_d: desired acceleration `(nv,)` [rad/s²].
+            dt: the control period [s]; adaptive controllers integrate their laws over it.
+        """

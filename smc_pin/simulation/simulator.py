@@ -17,7 +17,7 @@ import pinocchio as pin
 from tqdm import tqdm
 
 from smc_pin._validation import as_vector, check_dt
-from smc_pin.controllers import JointController
+from smc_pin.controllers import Controller
 from smc_pin.errors import ConfigurationError, SimulationError
 from smc_pin.robot import Robot
 from smc_pin.simulation.result import SimulationResult
@@ -82,7 +82,7 @@ class _Plant:
 
 def simulate(
     plant: Robot,
-    controller: JointController,
+    controller: Controller,
     reference: Reference,
     duration: float,
     *,

@@ -8,6 +8,18 @@ configuration so that models with continuous joints (`nq != nv`) are handled exa
 from __future__ import annotations
 
 from smc_pin.trajectories.base import JointReference, JointTrajectory
+from smc_pin.trajectories.cartesian import (
+    CartesianReference,
+    CartesianTrajectory,
+    CircleTrajectory,
+    FigureEightTrajectory,
+    HeldOrientation,
+    LineTrajectory,
+    OrientationProfile,
+    SlerpOrientation,
+    frame_pose,
+    start_at_frame,
+)
 from smc_pin.trajectories.joint import (
     PaperTrajectory,
     QuinticTrajectory,
@@ -16,10 +28,20 @@ from smc_pin.trajectories.joint import (
 )
 
 __all__ = [
+    "CartesianReference",
+    "CartesianTrajectory",
+    "CircleTrajectory",
+    "FigureEightTrajectory",
+    "HeldOrientation",
     "JointReference",
     "JointTrajectory",
+    "LineTrajectory",
+    "OrientationProfile",
     "PaperTrajectory",
     "QuinticTrajectory",
     "SinusoidTrajectory",
+    "SlerpOrientation",
     "WaypointTrajectory",
+    "frame_pose",
+    "start_at_frame",
 ]

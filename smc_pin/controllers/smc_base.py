@@ -1,0 +1,230 @@
+"""`SlidingModeController`: what the joint and Cartesian SMCs share.
+
+Both build a reference velocity `q̇_r` and acceleration `q̈_r` their own way (eq. 6 in joint
+space, eqs. 34–35 in Cartesian space), set `s = q̇ − q̇_r`, and then apply the same law
+(`BoundEstimationLaw`) to `Φ(q, q̇, q̇_r, q̈_r)` and `s`. This class owns the law, the regressor
+buffers and the read-only state.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+import numpy.typing as npt
+
+from smc_pin.controllers.base import Controller
+from smc_pin.controllers.inertia import ModelInertia
+from smc_pin.controllers.law import BoundEstimationLaw, RobustGains
+from smc_pin.errors import ConfigurationError
+from smc_pin.regressor import Regressor
+from smc_pin.robot import Robot
+
+__all__ = [
+    "SlidingModeController",
+    "resolve_nominal",
+    "resolve_robust",
+    "resolve_torque_limit",
+]
+
+
+def resolve_torque_limit(robot: Robot, limit: str | npt.ArrayLike | None) -> np.ndarray | None:
+    """Torque limits `(nv,)` [N·m]: None, `"urdf"` (effort limits, all > 0) or given values.
+
+    Raises:
+        ConfigurationError: `"urdf"` on a URDF without effort limits on every joint, or an
+            unknown string.
+    """
+    if limit is None:
+        return None
+    if isinstance(limit, str):
+        if limit != "urdf":
+            raise ConfigurationError(f"torque_limit must be None, 'urdf' or values, got {limit!r}")
+        effort = robot.effort_limit
+        if np.any(effort <= 0) or not np.all(np.isfinite(effort)):
+            raise ConfigurationError(
+                f"robot {robot.name!r} lacks effort limits on some joints ({effort}); give "
+                "torque_limit values"
+            )
+        return effort
+    return np.asarray(limit, dtype=float)
+
+
+def resolve_nominal(regressor: Regressor, nominal: str | npt.ArrayLike | None) -> np.ndarray | None:
+    """The nominal parameters α₀ `(m,)`: None (the paper), `"urdf"` or given values.
+
+    Raises:
+        ConfigurationError: on an unknown string or a wrong shape.
+    """
+    if nominal is None:
+        return None
+    if isinstance(nominal, str):
+        if nominal != "urdf":
+            raise ConfigurationError(f"nominal must be None, 'urdf' or a vector, got {nominal!r}")
+        return regressor.parameters()
+    alpha0 = np.asarray(nominal, dtype=float)
+    if alpha0.shape != (regressor.n_params,) or not np.all(np.isfinite(alpha0)):
+        raise ConfigurationError(
+            f"nominal parameters must be finite with shape ({regressor.n_params},), "
+            f"got {alpha0.shape}"
+        )
+    return alpha0
+
+
+def resolve_robust(robust: RobustGains | Mapping[str, float] | None) -> RobustGains | None:
+    """Accept `RobustGains`, a mapping of its fields (`zeta0`, `zeta1`, ...) or None."""
+    if robust is None or isinstance(robust, RobustGains):
+        return robust
+    if isinstance(robust, Mapping):
+        try:
+            return RobustGains(**robust)
+        except TypeError as exc:
+            raise ConfigurationError(
+                f"robust: {exc}; fields: zeta0, zeta1, sigma0, sigma1"
+            ) from None
+    raise ConfigurationError(f"robust must be RobustGains, a mapping or None, got {robust!r}")
+
+
+class SlidingModeController(Controller):
+    """The shared part of `JointSMC` and `CartesianSMC`: the law (8)–(10) and its variants.
+
+    Args:
+        regressor: Φ of eq. (7) for the controller's model of the arm.
+        Kd: K_d, positive definite: scalar, `(nv,)` or `(nv, nv)` [N·m·s/rad] (per unit
+            inertia [1/s] with `inertia_scaled`).
+        Gamma: adaptation rates Γ_i > 0, scalar or `(m,)`.
+        eta0: initial bound estimates η̂_i(0) ≥ 0, scalar or `(m,)` (units of α_i).
+        boundary_layer: φ_j > 0 [rad/s], scalar or `(nv,)`; None for the discontinuous law.
+        robust: `RobustGains` (or a mapping of its fields) for the law (17)–(21); None for (8).
+        nominal: None (the paper, α₀ = 0), `"urdf"` (α₀ from the regressor's robot) or `(m,)`.
+        layer_bandwidth: beyond the paper: the largest bandwidth [1/s] the switching term may
+            add inside the boundary layer, which is widened when needed (sampled control).
+        layer_inertia: the constant inertia `(nv, nv)` that bandwidth refers to (unless
+            `inertia_scaled`).
+        inertia_scaled: `Kd` is per unit inertia [1/s] and multiplied by the model's `M(q)`
+            every step (`K_d = L Kd Lᵀ`, `M = L Lᵀ`); the layer bandwidth uses the same `M(q)`.
+        torque_limit: None, `"urdf"` (the URDF effort limits) or `(nv,)` [N·m]: a torque beyond
+            a limit is scaled down as a whole and the adaptation frozen (anti-windup).
+
+    Raises:
+        ConfigurationError: on a gain of the wrong shape, or a K_d that is not positive
+            definite.
+    """
+
+    def __init__(
+        self,
+        regressor: Regressor,
+        Kd: npt.ArrayLike,
+        Gamma: npt.ArrayLike,
+        eta0: npt.ArrayLike,
+        boundary_layer: npt.ArrayLike | None = None,
+        robust: RobustGains | Mapping[str, float] | None = None,
+        nominal: str | npt.ArrayLike | None = None,
+        layer_bandwidth: float | None = None,
+        layer_inertia: npt.ArrayLike | None = None,
+        inertia_scaled: bool = False,
+        torque_limit: str | npt.ArrayLike | None = None,
+    ) -> None:
+        if not isinstance(regressor, Regressor):
+            raise ConfigurationError(
+                f"regressor must be a smc_pin Regressor, got {type(regressor).__name__}"
+            )
+        self.regressor = regressor
+        self.robot = regressor.robot
+        nv, m = regressor.nv, regressor.n_params
+        self.law = BoundEstimationLaw(
+            nv,
+            m,
+            Kd=Kd,
+            Gamma=Gamma,
+            eta0=eta0,
+            boundary_layer=boundary_layer,
+            robust=resolve_robust(robust),
+            alpha0=resolve_nominal(regressor, nominal),
+            layer_bandwidth=layer_bandwidth,
+            layer_inertia=layer_inertia,
+            inertia_scaled=inertia_scaled,
+            torque_limit=resolve_torque_limit(regressor.robot, torque_limit),
+        )
+        self._model = self.robot.model
+        self._inertia = ModelInertia(self.robot) if inertia_scaled else None
+        self._v_r = np.zeros(nv)
+        self._a_r = np.zeros(nv)
+        self._s = np.zeros(nv)
+        self._phi = np.empty((nv, m))
+        self._tau = np.empty(nv)
+
+    # --- read-only state -------------------------------------------------------------------
+    @property
+    def Kd(self) -> np.ndarray:
+        """K_d `(nv, nv)` of the last step (constant unless `inertia_scaled`)."""
+        return np.array(self.law.Kd)
+
+    @property
+    def s(self) -> np.ndarray:
+        """Sliding variable `s = q̇ − q̇_r` `(nv,)` [rad/s] of the last step."""
+        return np.array(self._s)
+
+    @property
+    def v_r(self) -> np.ndarray:
+        """Reference velocity q̇_r `(nv,)` [rad/s] of the last step."""
+        return np.array(self._v_r)
+
+    @property
+    def a_r(self) -> np.ndarray:
+        """Reference acceleration q̈_r `(nv,)` [rad/s²] of the last step."""
+        return np.array(self._a_r)
+
+    @property
+    def eta(self) -> np.ndarray:
+        """Bound estimates η̂ `(m,)` after the last step."""
+        return np.array(self.law.eta)
+
+    @property
+    def sigma(self) -> np.ndarray:
+        """Robust gains (σ̂0, σ̂1) `(2,)` after the last step (zeros without `robust`)."""
+        return np.array(self.law.sigma)
+
+    @property
+    def Phi_T_s(self) -> np.ndarray:
+        """`Φᵀ s` `(m,)` of the last step."""
+        return np.array(self.law.Phi_T_s)
+
+    @property
+    def saturated(self) -> bool:
+        """Whether the last torque was scaled down to the torque limit."""
+        return self.law.saturated
+
+    def reset(self) -> None:
+        """Restore the initial bound estimates and σ̂; zero s, q̇_r and q̈_r."""
+        self.law.reset()
+        self._s[:] = 0.0
+        self._v_r[:] = 0.0
+        self._a_r[:] = 0.0
+
+    def lyapunov(self, M: npt.ArrayLike, eta_true: npt.ArrayLike) -> float:
+        """Lyapunov function (12): `½ sᵀ M s + ½ Σ (η_i − η̂_i)² / Γ_i`.
+
+        Implements eq. (12) (with `s_φ` for `s` under a boundary layer, eq. 32).
+
+        Args:
+            M: the plant's inertia matrix `(nv, nv)` [kg·m²] at the last state.
+            eta_true: the true bounds η_i ≥ abs(α_i − α₀_i) `(m,)`.
+        """
+        s = self._s if self.law.boundary_layer is None else self.law.s_phi
+        mat = np.asarray(M, dtype=float)
+        gap = np.asarray(eta_true, dtype=float) - self.law.eta
+        return float(0.5 * s @ mat @ s + 0.5 * np.sum(gap * gap / self.law.Gamma))
+
+    # --- the law ---------------------------------------------------------------------------
+    def _apply_law(self, q: np.ndarray, v: np.ndarray, dt: float) -> np.ndarray:
+        """`s = q̇ − q̇_r`, Φ at `(q, q̇, q̇_r, q̈_r)`, then the law; returns the torque `(nv,)`.
+
+        `self._v_r` and `self._a_r` must hold this step's q̇_r and q̈_r.
+        """
+        np.subtract(v, self._v_r, out=self._s)
+        self.regressor.compute_into(q, v, self._v_r, self._a_r, self._phi)
+        if self._inertia is not None:
+            self.law.set_inertia(self._inertia(q))
+        self.law.torque(self._phi, self._s, dt, self._tau)
+        return np.array(self._tau)
