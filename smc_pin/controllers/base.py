@@ -14,7 +14,7 @@ import numpy.typing as npt
 
 from smc_pin.robot import Robot
 
-__all__ = ["Controller", "JointController"]
+__all__ = ["Controller", "JointController", "TaskController"]
 
 
 class Controller(abc.ABC):
@@ -94,3 +94,23 @@ class JointController(Controller):
             a_d: desired acceleration `(nv,)` [rad/s²].
             dt: the control period [s]; adaptive controllers integrate their laws over it.
         """
+
+
+class TaskController(Controller):
+    """A controller tracking a frame in task space: `step(q, v, x_d, ẋ_d, ẍ_d, dt)`.
+
+    Attributes:
+        frame: the controlled frame's name.
+        task_dim: k, the dimension of the task error.
+    """
+
+    frame: str
+    task_dim: int
+
+    @abc.abstractmethod
+    def task_error_at(self, q: npt.ArrayLike, x_d: Any) -> np.ndarray:
+        """The task error `(k,)` at configuration `q` against `x_d`, leaving the state alone."""
+
+    @abc.abstractmethod
+    def frame_position(self, q: npt.ArrayLike) -> np.ndarray:
+        """World position `(3,)` [m] of the controlled frame at `q`."""

@@ -32,6 +32,8 @@ class RobotEntry:
         locked_joints: joints locked by default, with their positions [rad or m].
         source: `"robots/"` (shipped with smc_pin) or `"example-robot-data"`.
         description: one line for `smc-pin robots`.
+        home: a well-conditioned working configuration as joint angles `(nv,)` [rad] of the
+            loaded (reduced) model, or None (then `Robot.home()` is the middle of the ranges).
     """
 
     name: str
@@ -40,47 +42,76 @@ class RobotEntry:
     locked_joints: dict[str, float] = field(default_factory=dict)
     source: str = "robots/"
     description: str = ""
+    home: tuple[float, ...] | None = None
 
 
-# name -> (path below example-robot-data/robots, default locked joints, description)
-EXAMPLE_ROBOTS: dict[str, tuple[str, dict[str, float], str]] = {
+_UR_HOME = (0.0, -1.2, 1.5, -1.9, -1.5708, 0.0)
+_PANDA_HOME = (0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785)
+
+# name -> (path below example-robot-data/robots, default locked joints, description, home)
+EXAMPLE_ROBOTS: dict[str, tuple[str, dict[str, float], str, tuple[float, ...] | None]] = {
     "panda": (
         "panda_description/urdf/panda.urdf",
         {"panda_finger_joint1": 0.0, "panda_finger_joint2": 0.0},
         "Franka Emika Panda, 7 joints (fingers locked at 0)",
+        _PANDA_HOME,
     ),
     "panda_fingers": (
         "panda_description/urdf/panda.urdf",
         {},
         "Franka Emika Panda with its 2 finger joints (independent, mimic ignored)",
+        (*_PANDA_HOME, 0.02, 0.02),
     ),
-    "ur3": ("ur_description/urdf/ur3_robot.urdf", {}, "Universal Robots UR3, 6 joints"),
-    "ur5": ("ur_description/urdf/ur5_robot.urdf", {}, "Universal Robots UR5, 6 joints"),
-    "ur10": ("ur_description/urdf/ur10_robot.urdf", {}, "Universal Robots UR10, 6 joints"),
-    "xarm7": ("xarm_description/urdf/xarm7.urdf", {}, "UFactory xArm 7, 7 joints"),
+    "ur3": ("ur_description/urdf/ur3_robot.urdf", {}, "Universal Robots UR3, 6 joints", _UR_HOME),
+    "ur5": ("ur_description/urdf/ur5_robot.urdf", {}, "Universal Robots UR5, 6 joints", _UR_HOME),
+    "ur10": (
+        "ur_description/urdf/ur10_robot.urdf",
+        {},
+        "Universal Robots UR10, 6 joints",
+        _UR_HOME,
+    ),
+    "xarm7": ("xarm_description/urdf/xarm7.urdf", {}, "UFactory xArm 7, 7 joints", None),
     "z1": (
         "z1_description/urdf/z1.urdf",
         {"jointGripper": 0.0},
         "Unitree Z1, 6 joints (gripper locked at 0)",
+        None,
     ),
     "z1_gripper": (
         "z1_description/urdf/z1.urdf",
         {},
         "Unitree Z1, 6 joints + its gripper joint",
+        None,
     ),
-    "so100": ("so_arm_description/urdf/so100.urdf", {}, "SO-100 arm, 5 joints + gripper joint"),
-    "so101": ("so_arm_description/urdf/so101.urdf", {}, "SO-101 arm, 5 joints + gripper joint"),
+    "so100": (
+        "so_arm_description/urdf/so100.urdf",
+        {},
+        "SO-100 arm, 5 joints + gripper joint",
+        None,
+    ),
+    "so101": (
+        "so_arm_description/urdf/so101.urdf",
+        {},
+        "SO-101 arm, 5 joints + gripper joint",
+        None,
+    ),
     "double_pendulum": (
         "double_pendulum_description/urdf/double_pendulum.urdf",
         {},
         "double pendulum, 2 revolute joints",
+        None,
     ),
     "double_pendulum_continuous": (
         "double_pendulum_description/urdf/double_pendulum_continuous.urdf",
         {},
         "double pendulum, 2 continuous joints (nq=4, nv=2)",
+        None,
     ),
 }
+
+
+# homes of the URDFs in robots/: su_leung_2link bent, away from its singularity at φ = 0
+_REPO_HOMES: dict[str, tuple[float, ...]] = {"su_leung_2link": (-1.2, 0.9)}
 
 
 def example_robot_data_share() -> Path | None:
@@ -117,12 +148,13 @@ def known_robots() -> dict[str, RobotEntry]:
                     package_dirs=(folder,),
                     source="robots/",
                     description=_first_comment(urdf),
+                    home=_REPO_HOMES.get(urdf.stem),
                 ),
             )
     share = example_robot_data_share()
     if share is not None:
         base = share / "example-robot-data" / "robots"
-        for name, (rel, locked, description) in EXAMPLE_ROBOTS.items():
+        for name, (rel, locked, description, home) in EXAMPLE_ROBOTS.items():
             path = base / rel
             if path.is_file() and name not in entries:
                 entries[name] = RobotEntry(
@@ -132,6 +164,7 @@ def known_robots() -> dict[str, RobotEntry]:
                     locked_joints=dict(locked),
                     source="example-robot-data",
                     description=description,
+                    home=home,
                 )
     return entries
 

@@ -44,6 +44,7 @@ class Robot:
         urdf_path: the URDF it was read from, if any.
         package_dirs: folders against which `package://` URIs were resolved.
         locked_joints: joints removed by `pin.buildReducedModel`, with their positions.
+        home_angles: a working configuration as joint angles `(nv,)` [rad], or None.
     """
 
     model: pin.Model
@@ -54,6 +55,7 @@ class Robot:
     urdf_path: Path | None = None
     package_dirs: tuple[Path, ...] = ()
     locked_joints: Mapping[str, float] = field(default_factory=dict)
+    home_angles: tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
         for jid in range(1, self.model.njoints):
@@ -65,6 +67,11 @@ class Robot:
                 )
         if self.model.nv == 0:
             raise RobotLoadError(f"robot {self.name!r} has no movable joint")
+        if self.home_angles is not None and len(self.home_angles) != self.model.nv:
+            raise RobotLoadError(
+                f"home of {self.name!r} has {len(self.home_angles)} angles, the model "
+                f"{self.model.nv} joints"
+            )
 
     # --- sizes and names -------------------------------------------------------------------
     @property
@@ -122,6 +129,26 @@ class Robot:
     def neutral(self) -> np.ndarray:
         """The neutral configuration `(nq,)` (zero angles; (1, 0) for continuous joints)."""
         return np.asarray(pin.neutral(self.model), dtype=float)
+
+    def home(self) -> np.ndarray:
+        """A working configuration `(nq,)`.
+
+        The name's documented home (`smc-pin robots` names), else `range_center()`.
+        """
+        if self.home_angles is not None:
+            return self.configuration(self.home_angles)
+        return self.range_center()
+
+    def range_center(self) -> np.ndarray:
+        """The middle of each joint's range `(nq,)`, limits clipped to [−π, π] [rad]."""
+        lower = np.clip(self.model.lowerPositionLimit, -math.pi, math.pi)
+        upper = np.clip(self.model.upperPositionLimit, -math.pi, math.pi)
+        angles = np.zeros(self.nv)
+        for jid in range(1, self.model.njoints):
+            joint = self.model.joints[jid]
+            if joint.nq == 1:
+                angles[joint.idx_v] = 0.5 * (lower[joint.idx_q] + upper[joint.idx_q])
+        return self.configuration(angles)
 
     def random_configuration(self, rng: np.random.Generator) -> np.ndarray:
         """A random configuration `(nq,)`: uniform within the limits, clipped to [-π, π].
@@ -219,6 +246,7 @@ class Robot:
             urdf_path=self.urdf_path,
             package_dirs=self.package_dirs,
             locked_joints=dict(self.locked_joints),
+            home_angles=self.home_angles,
         )
 
     def with_payload(
@@ -317,15 +345,17 @@ def _lock_positions(
     return sorted(ids), q_ref
 
 
-def _resolve(spec: str | Path) -> tuple[Path, str, tuple[Path, ...], dict[str, float]]:
-    """Resolve a spec into (urdf path, name, package dirs, default locked joints)."""
+def _resolve(
+    spec: str | Path,
+) -> tuple[Path, str, tuple[Path, ...], dict[str, float], tuple[float, ...] | None]:
+    """Resolve a spec into (urdf path, name, package dirs, default locked joints, home)."""
     path = Path(spec).expanduser()
     if path.suffix == ".urdf" or path.is_file() or path.is_absolute() or "/" in str(spec):
         if not path.is_file():
             raise RobotLoadError(f"URDF file not found: {path}")
         path = path.resolve()
         dirs = tuple(p for p in (path.parent, path.parent.parent, path.parent.parent.parent))
-        return path, path.stem, dirs, {}
+        return path, path.stem, dirs, {}, None
     entries = known_robots()
     entry = entries.get(str(spec))
     if entry is None:
@@ -333,7 +363,7 @@ def _resolve(spec: str | Path) -> tuple[Path, str, tuple[Path, ...], dict[str, f
             f"unknown robot {str(spec)!r}: give a path to a .urdf file or one of: "
             f"{', '.join(sorted(entries))}"
         )
-    return entry.urdf, entry.name, entry.package_dirs, dict(entry.locked_joints)
+    return entry.urdf, entry.name, entry.package_dirs, dict(entry.locked_joints), entry.home
 
 
 def load_robot(
@@ -361,7 +391,7 @@ def load_robot(
         RobotLoadError: unknown name, missing file, invalid URDF, unknown locked joint,
             floating base, or no movable joint.
     """
-    path, name, default_dirs, locked = _resolve(spec)
+    path, name, default_dirs, locked, home = _resolve(spec)
     if isinstance(locked_joints, Mapping):
         locked.update({str(k): float(v) for k, v in locked_joints.items()})
     else:
@@ -412,4 +442,5 @@ def load_robot(
         urdf_path=path,
         package_dirs=dirs,
         locked_joints=lock_values,
+        home_angles=home if home is not None and len(home) == model.nv else None,
     )

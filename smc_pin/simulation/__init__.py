@@ -1,9 +1,12 @@
 """Closed-loop simulation: plant, uncertainties, results and metrics."""
 
 from smc_pin.simulation.metrics import (
+    TaskMetrics,
     TrackingMetrics,
     chattering_index,
     convergence_time,
+    periodic_drift,
+    task_metrics,
     tracking_metrics,
 )
 from smc_pin.simulation.result import SimulationResult
@@ -15,10 +18,13 @@ __all__ = [
     "Friction",
     "MeasurementNoise",
     "SimulationResult",
+    "TaskMetrics",
     "TrackingMetrics",
     "chattering_index",
     "convergence_time",
+    "periodic_drift",
     "simulate",
     "sinusoidal_disturbance",
+    "task_metrics",
     "tracking_metrics",
 ]

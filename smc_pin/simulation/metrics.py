@@ -10,7 +10,15 @@ import numpy as np
 from smc_pin.errors import InputError
 from smc_pin.simulation.result import SimulationResult
 
-__all__ = ["TrackingMetrics", "chattering_index", "convergence_time", "tracking_metrics"]
+__all__ = [
+    "TaskMetrics",
+    "TrackingMetrics",
+    "chattering_index",
+    "convergence_time",
+    "periodic_drift",
+    "task_metrics",
+    "tracking_metrics",
+]
 
 
 @dataclass(frozen=True)
@@ -97,3 +105,79 @@ def tracking_metrics(
         torque_variation_per_s=chattering_index(t[mask], result.u[mask]),
         eta_final=result.eta[-1].copy() if result.eta.size else np.zeros(0),
     )
+
+
+@dataclass(frozen=True)
+class TaskMetrics:
+    """Task-space metrics of a Cartesian run over a time window.
+
+    Attributes:
+        window: `(t_start, t_end)` [s].
+        position_rms: RMS of the position error norm [m].
+        position_max: max of the position error norm [m].
+        orientation_rms: RMS of the orientation error angle [rad] (NaN in position mode).
+        orientation_max: max of the orientation error angle [rad] (NaN in position mode).
+        max_abs_torque: peak `abs(u)` per joint over the whole run `(nv,)` [N·m].
+        torque_variation_per_s: chattering index over the window, per joint `(nv,)` [N·m/s].
+        eta_final: the final bound estimates `(m,)`.
+    """
+
+    window: tuple[float, float]
+    position_rms: float
+    position_max: float
+    orientation_rms: float
+    orientation_max: float
+    max_abs_torque: np.ndarray
+    torque_variation_per_s: np.ndarray
+    eta_final: np.ndarray
+
+
+def task_metrics(
+    result: SimulationResult, t_start: float = 0.0, t_end: float | None = None
+) -> TaskMetrics:
+    """Task-space metrics of a Cartesian run (`result.x_error`) over `[t_start, t_end]`.
+
+    A 6-column `x_error` is a pose error (position rows first, then the SO(3) log); fewer
+    columns are position axes.
+
+    Raises:
+        InputError: if the run has no task error or the window holds fewer than two samples.
+    """
+    if result.x_error.shape[1] == 0:
+        raise InputError("this run has no task error: it was not a Cartesian run")
+    t = result.t
+    end = float(t[-1]) if t_end is None else float(t_end)
+    mask = (t >= t_start - 1e-12) & (t <= end + 1e-12)
+    if np.count_nonzero(mask) < 2:
+        raise InputError(f"window [{t_start}, {end}] s holds fewer than two samples")
+    err = result.x_error[mask]
+    pose = err.shape[1] == 6
+    pos = np.linalg.norm(err[:, :3] if pose else err, axis=1)
+    ang = np.linalg.norm(err[:, 3:], axis=1) if pose else np.full(len(err), np.nan)
+    return TaskMetrics(
+        window=(float(t_start), end),
+        position_rms=float(np.sqrt(np.mean(pos**2))),
+        position_max=float(np.max(pos)),
+        orientation_rms=float(np.sqrt(np.mean(ang**2))),
+        orientation_max=float(np.max(ang)),
+        max_abs_torque=np.max(np.abs(result.u), axis=0),
+        torque_variation_per_s=chattering_index(t[mask], result.u[mask]),
+        eta_final=result.eta[-1].copy() if result.eta.size else np.zeros(0),
+    )
+
+
+def periodic_drift(result: SimulationResult, period: float) -> float:
+    """Joint drift of a periodic motion: `max abs(q(t) ⊖ q(t − T))` over the last period [rad].
+
+    A controller that holds its posture repeats the same joint motion every period `T` [s];
+    a drifting null space does not.
+
+    Raises:
+        InputError: if the run is shorter than two periods.
+    """
+    t = result.t
+    lag = round(period / result.control_dt)
+    if lag <= 0 or len(t) < 2 * lag + 1:
+        raise InputError(f"periodic_drift needs at least two periods of {period} s")
+    q = result.q
+    return float(np.max(np.abs(q[-lag:] - q[-2 * lag : -lag])))

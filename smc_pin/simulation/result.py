@@ -28,6 +28,10 @@ class SimulationResult:
         sigma: robust gains (σ̂0, σ̂1) `(N, 2)`.
         control_dt: the control period [s].
         plant_dt: the plant's integration step [s].
+        x: Cartesian runs: the controlled frame's world position `(N, 3)` [m]; `(N, 0)` else.
+        x_error: Cartesian runs: the plant's true task error `(N, k)` (`p − p_d` [m], and
+            `log3(R R_dᵀ)` [rad] in pose mode, LOCAL_WORLD_ALIGNED); `(N, 0)` else. Joint
+            fields `q_d`, `v_d`, `q_error` are NaN in Cartesian runs.
         info: free-form description (robot, controller, case), JSON-friendly.
     """
 
@@ -43,6 +47,8 @@ class SimulationResult:
     sigma: np.ndarray
     control_dt: float
     plant_dt: float
+    x: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    x_error: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     info: dict[str, Any] = field(default_factory=dict)
 
     @property
@@ -71,6 +77,8 @@ class SimulationResult:
                     kwargs["info"] = json.loads(str(data["info"]))
                 elif f.name in ("control_dt", "plant_dt"):
                     kwargs[f.name] = float(data[f.name])
+                elif f.name not in data:
+                    continue  # a field added after the file was written: its default
                 else:
                     kwargs[f.name] = np.array(data[f.name])
         return cls(**kwargs)

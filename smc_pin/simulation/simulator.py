@@ -17,7 +17,7 @@ import pinocchio as pin
 from tqdm import tqdm
 
 from smc_pin._validation import as_vector, check_dt
-from smc_pin.controllers import Controller
+from smc_pin.controllers import Controller, JointController, TaskController
 from smc_pin.errors import ConfigurationError, SimulationError
 from smc_pin.robot import Robot
 from smc_pin.simulation.result import SimulationResult
@@ -105,13 +105,15 @@ def simulate(
         plant: the simulated arm; its parameters may differ from the controller's (payload,
             scaled masses), its structure may not.
         controller: a joint controller, called once per control period.
-        reference: `t ↦ (q_d, v_d, a_d)`, e.g. a `JointTrajectory`.
+        reference: `t ↦ (q_d, v_d, a_d)` for a joint controller (e.g. a `JointTrajectory`), or
+            `t ↦ (x_d, ẋ_d, ẍ_d)` for a Cartesian one (e.g. a `CartesianTrajectory`).
         duration: simulated time [s].
         control_dt: the control period [s] (torque held in between: zero-order hold).
         plant_dt: the integration step [s]; default `control_dt / 10`. It must divide
             `control_dt`.
         integrator: `"rk4"` or `"semi_implicit_euler"`.
-        q0: initial configuration `(nq,)`; default the reference at t = 0.
+        q0: initial configuration `(nq,)`; default the joint reference at t = 0 (required
+            with a Cartesian controller).
         v0: initial velocity `(nv,)`; default zero.
         friction: viscous and Coulomb friction of the plant (eq. 15).
         disturbance: `t ↦ d(t)` `(nv,)` [N·m], an additive torque disturbance (eq. 15).
@@ -149,8 +151,9 @@ def simulate(
     nq, nv = plant.nq, plant.nv
     sim = _Plant(plant, friction, disturbance)
     advance = sim.rk4 if integrator == "rk4" else sim.semi_implicit_euler
-    ref0 = reference(0.0)
-    q = as_vector(ref0[0] if q0 is None else q0, nq, "q0").copy()
+    if q0 is None and not isinstance(controller, JointController):
+        raise ConfigurationError("q0 is required when the reference is not a joint reference")
+    q = as_vector(reference(0.0)[0] if q0 is None else q0, nq, "q0").copy()
     v = np.zeros(nv) if v0 is None else as_vector(v0, nv, "v0").copy()
     rng = np.random.default_rng(seed)
     q_std = v_std = None
@@ -159,6 +162,9 @@ def simulate(
         v_std = np.broadcast_to(np.asarray(noise.v_std, dtype=float), (nv,))
     m = controller.eta.shape[0]
     n = n_steps + 1
+    joint_space = isinstance(controller, JointController)
+    task_controller = controller if isinstance(controller, TaskController) else None
+    k_task = task_controller.task_dim if task_controller is not None else 0
     rec: dict[str, np.ndarray] = {
         "t": np.arange(n) * dt,
         "q": np.empty((n, nq)),
@@ -170,21 +176,31 @@ def simulate(
         "s": np.empty((n, nv)),
         "eta": np.empty((n, m)),
         "sigma": np.empty((n, 2)),
+        "x": np.empty((n, 3 if task_controller is not None else 0)),
+        "x_error": np.empty((n, k_task)),
     }
+    if not joint_space:
+        for key in ("q_d", "v_d", "q_error"):
+            rec[key].fill(np.nan)
     bar = tqdm(
         total=n_steps, desc="simulating", unit="step", delay=2.0, disable=not progress, leave=False
     )
     try:
         for k in range(n):
             t = k * dt
-            q_d, v_d, a_d = reference(t)[:3]
+            ref = reference(t)
             q_meas, v_meas = q, v
             if q_std is not None and v_std is not None:
                 q_meas = np.asarray(pin.integrate(plant.model, q, rng.normal(0.0, 1.0, nv) * q_std))
                 v_meas = v + rng.normal(0.0, 1.0, nv) * v_std
-            u = controller.step(q_meas, v_meas, q_d, v_d, a_d, dt)
-            rec["q"][k], rec["v"][k], rec["q_d"][k], rec["v_d"][k] = q, v, q_d, v_d
-            rec["q_error"][k] = pin.difference(plant.model, q_d, q)
+            u = controller.step(q_meas, v_meas, ref[0], ref[1], ref[2], dt)
+            rec["q"][k], rec["v"][k] = q, v
+            if joint_space:
+                rec["q_d"][k], rec["v_d"][k] = ref[0], ref[1]
+                rec["q_error"][k] = pin.difference(plant.model, ref[0], q)
+            if task_controller is not None:
+                rec["x"][k] = task_controller.frame_position(q)
+                rec["x_error"][k] = task_controller.task_error_at(q, ref[0])
             rec["u"][k], rec["s"][k] = u, controller.s
             rec["eta"][k], rec["sigma"][k] = controller.eta, controller.sigma
             if k == n_steps:

@@ -8,7 +8,6 @@ joint.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,7 +23,6 @@ from smc_pin.trajectories import SinusoidTrajectory
 
 __all__ = [
     "JointTrackingRun",
-    "joint_range_center",
     "payload_past_last_joint",
     "run_joint_tracking",
 ]
@@ -32,14 +30,13 @@ __all__ = [
 
 def joint_range_center(robot: Robot) -> np.ndarray:
     """The middle of each joint's range, limits clipped to [−π, π] `(nq,)` [rad]."""
-    lower = np.clip(robot.lower_position_limit, -math.pi, math.pi)
-    upper = np.clip(robot.upper_position_limit, -math.pi, math.pi)
-    angles = np.zeros(robot.nv)
-    for jid in range(1, robot.model.njoints):
-        joint = robot.model.joints[jid]
-        if joint.nq == 1:
-            angles[joint.idx_v] = 0.5 * (lower[joint.idx_q] + upper[joint.idx_q])
-    return robot.configuration(angles)
+    return (
+        robot.copy()
+        .__class__(  # the home rule without a named home
+            model=robot.model, data=robot.data, name=robot.name
+        )
+        .home()
+    )
 
 
 def payload_past_last_joint(robot: Robot, mass: float, distance: float = 0.05) -> Robot:
@@ -97,7 +94,7 @@ def run_joint_tracking(
         control_dt: control period [s]; the plant step is a tenth of it.
         progress: show a progress bar.
     """
-    center = joint_range_center(robot)
+    center = robot.range_center()
     plant = payload_past_last_joint(robot, payload_kg) if payload_kg else robot
     reference = SinusoidTrajectory(center, amplitude, frequency, model=robot.model)
     controller = JointSMC.auto(SlotineLiRegressor(robot, "base"), control_dt, q_ref=center)
