@@ -46,3 +46,19 @@ def test_auto_targets_example(tmp_path):
     _run("auto_targets.py", tmp_path)
     table = json.loads((tmp_path / "auto_targets.json").read_text())
     assert set(table) == {"ur5", "panda", "xarm7", "z1"}
+
+
+@pytest.mark.parametrize(
+    "script,robot",
+    [
+        ("panda_cartesian.py", "panda"),
+        ("ur5_cartesian.py", "ur5"),
+        ("paper_arm_cartesian.py", "su_leung_2link"),
+    ],
+)
+def test_cartesian_examples(tmp_path, script, robot):
+    out = _run(script, tmp_path)
+    assert "position RMS" in out
+    for suffix in ("task_error", "torques", "path"):
+        assert (tmp_path / f"{robot}_{suffix}.png").is_file()
+    assert (tmp_path / f"{robot}.npz").is_file()

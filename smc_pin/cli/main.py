@@ -7,7 +7,7 @@ import sys
 from collections.abc import Sequence
 
 from smc_pin._version import __version__
-from smc_pin.cli import paper, robots
+from smc_pin.cli import paper, robots, track
 from smc_pin.errors import SmcPinError
 
 __all__ = ["build_parser", "main"]
@@ -23,6 +23,7 @@ def build_parser() -> argparse.ArgumentParser:
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
     robots.add_parser(subparsers)
     paper.add_parser(subparsers)
+    track.add_parser(subparsers)
     return parser
 
 

@@ -1,5 +1,6 @@
 """Figures of simulation results (matplotlib, headless)."""
 
+from smc_pin.plots.cartesian import desired_positions, plot_task_run
 from smc_pin.plots.joint import (
     PAPER_FIGURES,
     paper_figures,
@@ -8,4 +9,12 @@ from smc_pin.plots.joint import (
     plot_run,
 )
 
-__all__ = ["PAPER_FIGURES", "paper_figures", "plot_comparison", "plot_joint_signal", "plot_run"]
+__all__ = [
+    "PAPER_FIGURES",
+    "desired_positions",
+    "paper_figures",
+    "plot_comparison",
+    "plot_joint_signal",
+    "plot_run",
+    "plot_task_run",
+]

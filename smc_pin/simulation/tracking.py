@@ -1,9 +1,12 @@
-"""Joint tracking on any arm with `JointSMC.auto` and a payload the controller does not know.
+"""Tracking scenarios on any arm with `auto` gains and a payload the controller does not know.
 
-The scenario behind `JointSMC.auto`'s target: per-joint sinusoids of 0.4 rad at 0.25 Hz about
-the middle of the joint ranges, from a 0.1 rad initial error on every joint, control at 1 kHz,
-the plant integrated at 10 kHz (RK4) and carrying an unknown 2 kg point mass 5 cm past the last
-joint.
+Joint space (`run_joint_tracking`), the scenario behind `JointSMC.auto`'s target: per-joint
+sinusoids of 0.4 rad at 0.25 Hz about the middle of the joint ranges, from a 0.1 rad initial
+error on every joint, control at 1 kHz, the plant integrated at 10 kHz (RK4) and carrying an
+unknown 2 kg point mass 5 cm past the last joint.
+
+Cartesian space (`run_cartesian_tracking`): a circle, figure-eight or line starting at the
+frame's current pose, tracked by `CartesianSMC.auto` in position or pose mode.
 """
 
 from __future__ import annotations
@@ -11,19 +14,37 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 import pinocchio as pin
 
-from smc_pin.controllers import JointSMC
+from smc_pin.controllers import CartesianSMC, JointSMC
+from smc_pin.errors import ConfigurationError
 from smc_pin.regressor import SlotineLiRegressor
 from smc_pin.robot import Robot
-from smc_pin.simulation.metrics import TrackingMetrics, tracking_metrics
+from smc_pin.simulation.metrics import (
+    TaskMetrics,
+    TrackingMetrics,
+    periodic_drift,
+    task_metrics,
+    tracking_metrics,
+)
 from smc_pin.simulation.result import SimulationResult
 from smc_pin.simulation.simulator import simulate
-from smc_pin.trajectories import SinusoidTrajectory
+from smc_pin.trajectories import (
+    CartesianTrajectory,
+    CircleTrajectory,
+    FigureEightTrajectory,
+    LineTrajectory,
+    SinusoidTrajectory,
+    frame_pose,
+)
 
 __all__ = [
+    "CARTESIAN_TRAJECTORIES",
+    "CartesianTrackingRun",
     "JointTrackingRun",
     "payload_past_last_joint",
+    "run_cartesian_tracking",
     "run_joint_tracking",
 ]
 
@@ -110,3 +131,106 @@ def run_joint_tracking(
         info={"robot": robot.name, "payload_kg": payload_kg, "controller": "JointSMC.auto"},
     )
     return JointTrackingRun(result, tracking_metrics(result, t_start=t_after), controller)
+
+
+CARTESIAN_TRAJECTORIES = ("circle", "figure8", "line")
+
+
+@dataclass(frozen=True)
+class CartesianTrackingRun:
+    """A Cartesian tracking run and its metrics after the transient.
+
+    Attributes:
+        result: the simulation (`x_error`, `x` filled).
+        metrics: task-space metrics over `t ≥ t_after`.
+        joint_drift: `periodic_drift` over the last period [rad] for periodic paths on a
+            redundant arm, else None.
+        controller: the controller used.
+    """
+
+    result: SimulationResult
+    metrics: TaskMetrics
+    joint_drift: float | None
+    controller: CartesianSMC
+
+
+def run_cartesian_tracking(
+    robot: Robot,
+    *,
+    frame: str | None = None,
+    mode: str = "pose",
+    trajectory: str = "circle",
+    axes: tuple[int, ...] | None = None,
+    plane: str = "xy",
+    radius: float = 0.05,
+    frequency: float = 0.5,
+    payload_kg: float = 1.0,
+    duration: float = 6.0,
+    t_after: float = 2.0,
+    q0: npt.ArrayLike | None = None,
+    control_dt: float = 1e-3,
+    progress: bool = False,
+) -> CartesianTrackingRun:
+    """Track a path that starts at the frame's current pose with `CartesianSMC.auto`.
+
+    Args:
+        robot: the controller's model; the plant carries `payload_kg` past the last joint.
+        frame: the controlled frame; default `robot.end_effector_frame`.
+        mode: `"position"` or `"pose"`.
+        trajectory: `"circle"` (radius, frequency), `"figure8"` (size = radius) or `"line"`
+            (2·radius along the plane's first axis in 1/frequency seconds, then held).
+        axes: position mode: the world axes controlled (e.g. `(0, 2)`).
+        plane: the world plane of the path, `"xy"`, `"xz"` or `"yz"`.
+        radius: [m].
+        frequency: [Hz].
+        payload_kg: the unknown payload [kg].
+        duration: simulated time [s].
+        t_after: metrics over `t ≥ t_after` [s].
+        q0: initial configuration `(nq,)`; default `robot.home()`.
+        control_dt: control period [s]; the plant step is a tenth of it.
+        progress: show a progress bar.
+
+    Raises:
+        ConfigurationError: on an unknown trajectory kind.
+    """
+    if trajectory not in CARTESIAN_TRAJECTORIES:
+        raise ConfigurationError(
+            f"trajectory must be one of {CARTESIAN_TRAJECTORIES}, got {trajectory!r}"
+        )
+    frame = robot.end_effector_frame if frame is None else frame
+    start = robot.home() if q0 is None else np.asarray(q0, dtype=float)
+    pose = frame_pose(robot, start, frame)
+    path: CartesianTrajectory
+    if trajectory == "circle":
+        path = CircleTrajectory.from_pose(pose, radius, frequency, plane=plane)
+    elif trajectory == "figure8":
+        path = FigureEightTrajectory.from_pose(pose, radius, frequency, plane=plane)
+    else:
+        first_axis = np.eye(3)["xyz".index(plane[0])]
+        path = LineTrajectory.from_pose(pose, 2.0 * radius * first_axis, 1.0 / frequency)
+    plant = payload_past_last_joint(robot, payload_kg) if payload_kg else robot
+    controller = CartesianSMC.auto(
+        SlotineLiRegressor(robot, "base"), frame, mode, control_dt, q_ref=start, axes=axes
+    )
+    result = simulate(
+        plant,
+        controller,
+        path,
+        duration,
+        control_dt=control_dt,
+        q0=start,
+        progress=progress,
+        info={
+            "robot": robot.name,
+            "frame": frame,
+            "mode": mode,
+            "axes": None if axes is None else list(axes),
+            "trajectory": trajectory,
+            "payload_kg": payload_kg,
+            "controller": "CartesianSMC.auto",
+        },
+    )
+    drift = None
+    if controller.redundant and trajectory != "line" and duration >= 2.0 / frequency:
+        drift = periodic_drift(result, 1.0 / frequency)
+    return CartesianTrackingRun(result, task_metrics(result, t_start=t_after), drift, controller)

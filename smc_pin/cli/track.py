@@ -1,0 +1,178 @@
+"""`smc-pin track`: track a joint or Cartesian trajectory on any arm with `auto` gains."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from smc_pin.errors import ConfigurationError
+from smc_pin.plots import plot_run, plot_task_run
+from smc_pin.robot import load_robot
+from smc_pin.simulation.tracking import (
+    CARTESIAN_TRAJECTORIES,
+    run_cartesian_tracking,
+    run_joint_tracking,
+)
+
+__all__ = ["add_parser", "parse_axes", "run"]
+
+
+def parse_axes(text: str | None) -> tuple[int, ...] | None:
+    """`"xz"` or `"0,2"` → `(0, 2)`; None stays None.
+
+    Raises:
+        ConfigurationError: on anything else.
+    """
+    if text is None:
+        return None
+    cleaned = text.replace(",", "").replace(" ", "").lower()
+    try:
+        axes = tuple("xyz".index(c) if c in "xyz" else int(c) for c in cleaned)
+    except ValueError:
+        raise ConfigurationError(
+            f"--axes takes letters of 'xyz' or indices 0-2, got {text!r}"
+        ) from None
+    return axes
+
+
+def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Register `track`."""
+    parser = subparsers.add_parser(
+        "track",
+        help="track a joint or Cartesian trajectory on any arm with auto gains",
+        description=(
+            "Simulate an arm tracking a trajectory with JointSMC.auto or CartesianSMC.auto, "
+            "the plant carrying an unknown payload 5 cm past the last joint; control at "
+            "--control-dt, the plant at a tenth of it (RK4). Writes metrics.json, result.npz "
+            "and figures."
+        ),
+    )
+    parser.add_argument("--robot", required=True, help="a name of `smc-pin robots` or a .urdf")
+    parser.add_argument("--frame", default=None, help="Cartesian frame (default: the tool)")
+    parser.add_argument("--space", choices=("joint", "cartesian"), default="joint")
+    parser.add_argument("--mode", choices=("position", "pose"), default="pose")
+    parser.add_argument("--axes", default=None, help="position mode: axes, e.g. xz or 0,2")
+    parser.add_argument(
+        "--trajectory",
+        choices=("sinusoid", *CARTESIAN_TRAJECTORIES),
+        default=None,
+        help="joint: sinusoid; Cartesian: circle (default), figure8, line",
+    )
+    parser.add_argument("--plane", choices=("xy", "xz", "yz"), default="xy")
+    parser.add_argument("--radius", type=float, default=0.05, help="Cartesian size [m]")
+    parser.add_argument("--amplitude", type=float, default=0.4, help="joint amplitude [rad]")
+    parser.add_argument("--frequency", type=float, default=None, help="[Hz] (0.25 / 0.5)")
+    parser.add_argument("--payload", type=float, default=0.0, help="unknown payload [kg]")
+    parser.add_argument("--duration", type=float, default=6.0, help="simulated time [s]")
+    parser.add_argument("--control-dt", type=float, default=1e-3, help="control period [s]")
+    parser.add_argument("--lock", action="append", default=[], help="a joint to lock (repeat)")
+    parser.add_argument("--out", type=Path, default=Path("out/track"), help="output folder")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.set_defaults(func=run)
+
+
+def _rounded(values: np.ndarray, scale: float = 1.0) -> list[float]:
+    return [float(v) for v in np.round(np.asarray(values) * scale, 6)]
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the tracking case, write `metrics.json`, `result.npz` and figures, print a summary."""
+    start = time.perf_counter()
+    robot = load_robot(args.robot, args.lock, load_geometry=False)
+    out: Path = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    t_after = min(2.0 if args.space == "cartesian" else 3.0, 0.5 * args.duration)
+    metrics: dict[str, Any] = {
+        "robot": robot.name,
+        "space": args.space,
+        "payload_kg": args.payload,
+        "duration_s": args.duration,
+        "control_dt_s": args.control_dt,
+        "window_start_s": t_after,
+    }
+    if args.space == "cartesian":
+        kind = args.trajectory or "circle"
+        if kind == "sinusoid":
+            raise ConfigurationError(
+                "--trajectory sinusoid is a joint trajectory: use --space joint"
+            )
+        run_c = run_cartesian_tracking(
+            robot,
+            frame=args.frame,
+            mode=args.mode,
+            trajectory=kind,
+            axes=parse_axes(args.axes),
+            plane=args.plane,
+            radius=args.radius,
+            frequency=0.5 if args.frequency is None else args.frequency,
+            payload_kg=args.payload,
+            duration=args.duration,
+            t_after=t_after,
+            control_dt=args.control_dt,
+            progress=not args.quiet,
+        )
+        m = run_c.metrics
+        pose = args.mode == "pose"
+        metrics.update(
+            frame=run_c.controller.frame,
+            mode=args.mode,
+            trajectory=kind,
+            position_rms_mm=round(1e3 * m.position_rms, 6),
+            position_max_mm=round(1e3 * m.position_max, 6),
+            orientation_rms_deg=round(math.degrees(m.orientation_rms), 6) if pose else None,
+            orientation_max_deg=round(math.degrees(m.orientation_max), 6) if pose else None,
+            joint_drift_rad=run_c.joint_drift,
+            max_abs_torque=_rounded(m.max_abs_torque),
+            torque_variation_per_s=_rounded(m.torque_variation_per_s),
+            eta_final=_rounded(m.eta_final),
+        )
+        result = run_c.result
+        figures = plot_task_run(result, out, prefix="track", joint_names=robot.joint_names)
+        summary = (
+            f"{robot.name} {args.mode} {kind}: position RMS {metrics['position_rms_mm']:.3f} mm"
+            + (f", orientation RMS {metrics['orientation_rms_deg']:.3f} deg" if pose else "")
+            + f" (t >= {t_after:g} s)"
+        )
+    else:
+        if args.trajectory not in (None, "sinusoid"):
+            raise ConfigurationError("joint space tracks --trajectory sinusoid")
+        run_j = run_joint_tracking(
+            robot,
+            payload_kg=args.payload,
+            duration=args.duration,
+            t_after=t_after,
+            amplitude=args.amplitude,
+            frequency=0.25 if args.frequency is None else args.frequency,
+            control_dt=args.control_dt,
+            progress=not args.quiet,
+        )
+        j = run_j.metrics
+        metrics.update(
+            trajectory="sinusoid",
+            rms_deg=_rounded(j.rms_error, 180.0 / math.pi),
+            max_deg=_rounded(j.max_error, 180.0 / math.pi),
+            t_converge_1deg=None if math.isinf(j.t_converge) else j.t_converge,
+            max_abs_torque=_rounded(j.max_abs_torque),
+            torque_variation_per_s=_rounded(j.torque_variation_per_s),
+            eta_final=_rounded(j.eta_final),
+        )
+        result = run_j.result
+        figures = plot_run(result, out, prefix="track", joint_names=robot.joint_names)
+        summary = (
+            f"{robot.name} joint sinusoid: worst RMS {max(metrics['rms_deg']):.3f} deg "
+            f"(t >= {t_after:g} s)"
+        )
+    (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
+    result.save(out / "result.npz")
+    print(summary)
+    print(
+        f"wrote {out / 'metrics.json'}, result.npz and {len(figures)} figures to {out}/ in "
+        f"{time.perf_counter() - start:.1f} s"
+    )
+    return 0
