@@ -5,6 +5,7 @@ trajectories → simulation → viz / plots → cli.
 """
 
 from smc_pin._version import __version__
+from smc_pin.controllers import CartesianSMC, JointSMC, RobustGains
 from smc_pin.errors import (
     ConfigurationError,
     InputError,
@@ -20,21 +21,56 @@ from smc_pin.regressor import (
     identify_base_parameters,
 )
 from smc_pin.robot import Robot, known_robots, load_robot, write_payload_urdf
+from smc_pin.simulation import (
+    Friction,
+    MeasurementNoise,
+    SimulationResult,
+    simulate,
+    task_metrics,
+    tracking_metrics,
+)
+from smc_pin.trajectories import (
+    CircleTrajectory,
+    FigureEightTrajectory,
+    LineTrajectory,
+    PaperTrajectory,
+    QuinticTrajectory,
+    SinusoidTrajectory,
+    WaypointTrajectory,
+    start_at_frame,
+)
 
 __all__ = [
     "BaseParameters",
+    "CartesianSMC",
+    "CircleTrajectory",
     "ConfigurationError",
+    "FigureEightTrajectory",
+    "Friction",
     "InputError",
+    "JointSMC",
+    "LineTrajectory",
+    "MeasurementNoise",
     "PaperRegressor",
+    "PaperTrajectory",
+    "QuinticTrajectory",
     "Regressor",
     "Robot",
     "RobotLoadError",
+    "RobustGains",
     "SimulationError",
+    "SimulationResult",
+    "SinusoidTrajectory",
     "SlotineLiRegressor",
     "SmcPinError",
+    "WaypointTrajectory",
     "__version__",
     "identify_base_parameters",
     "known_robots",
     "load_robot",
+    "simulate",
+    "start_at_frame",
+    "task_metrics",
+    "tracking_metrics",
     "write_payload_urdf",
 ]

@@ -1,7 +1,9 @@
-"""The issue's targets, measured on full-length runs (correctness checks, not timings).
+"""The issues' targets, measured on full-length runs (correctness checks, not timings).
 
 - `smc-pin paper --case all` (Sec. V, 10 s at 1e-4 s) meets the reproduction targets;
-- `JointSMC.auto` tracks within 0.5° RMS on ur5, panda, xarm7 and z1 with an unknown payload.
+- `JointSMC.auto` tracks within 0.5° RMS on ur5, panda, xarm7 and z1 with an unknown payload;
+- `CartesianSMC.auto` tracks a 10 cm circle at 0.5 Hz within 1 mm and 0.5° on panda (position
+  and pose) and ur5 (pose) with an unknown 1 kg payload, without joint drift on Panda.
 """
 
 from __future__ import annotations
@@ -13,7 +15,7 @@ import pytest
 
 from smc_pin import load_robot
 from smc_pin.cli import main
-from smc_pin.simulation.tracking import run_joint_tracking
+from smc_pin.simulation.tracking import run_cartesian_tracking, run_joint_tracking
 
 
 @pytest.fixture(scope="module")
@@ -51,4 +53,18 @@ def test_auto_gains_target(name):
     run = run_joint_tracking(robot, payload_kg=2.0, duration=7.0, t_after=3.0)
     rms_deg = np.degrees(run.metrics.rms_error)
     assert np.all(rms_deg <= 0.5), rms_deg
+    assert np.all(run.metrics.max_abs_torque <= robot.effort_limit * (1 + 1e-9))
+
+
+@pytest.mark.parametrize("name,mode", [("panda", "position"), ("panda", "pose"), ("ur5", "pose")])
+def test_cartesian_auto_target(name, mode):
+    robot = load_robot(name, load_geometry=False)
+    run = run_cartesian_tracking(
+        robot, mode=mode, radius=0.05, frequency=0.5, payload_kg=1.0, duration=6.0, t_after=2.0
+    )
+    assert run.metrics.position_rms <= 1e-3
+    if mode == "pose":
+        assert np.degrees(run.metrics.orientation_rms) <= 0.5
+    if run.controller.redundant:
+        assert run.joint_drift is not None and run.joint_drift < 1e-2
     assert np.all(run.metrics.max_abs_torque <= robot.effort_limit * (1 + 1e-9))

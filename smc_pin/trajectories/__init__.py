@@ -1,8 +1,9 @@
-"""Joint-space reference trajectories with analytic velocity and acceleration.
+"""Reference trajectories with analytic velocity and acceleration, in joint and task space.
 
-Every trajectory is a `JointTrajectory`: calling it at a time `t` [s] gives a
-`JointReference` `(q (nq,), v (nv,), a (nv,))`, built from a tangent offset at a base
-configuration so that models with continuous joints (`nq != nv`) are handled exactly.
+A `JointTrajectory` called at a time `t` [s] gives a `JointReference` `(q (nq,), v (nv,),
+a (nv,))`, built from a tangent offset at a base configuration so that models with continuous
+joints (`nq != nv`) are handled exactly. A `CartesianTrajectory` gives a `CartesianReference`
+`(pose, twist (6,), acceleration (6,))` in LOCAL_WORLD_ALIGNED.
 """
 
 from __future__ import annotations
