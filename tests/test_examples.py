@@ -13,10 +13,10 @@ import pytest
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
 
-def _run(script: str, out: Path) -> str:
+def _run(script: str, out: Path, *extra: str) -> str:
     env = dict(os.environ, MPLBACKEND="Agg")
     proc = subprocess.run(
-        [sys.executable, str(EXAMPLES / script), "--short", "--out", str(out)],
+        [sys.executable, str(EXAMPLES / script), "--short", "--out", str(out), *extra],
         check=True,
         capture_output=True,
         text=True,
@@ -31,6 +31,16 @@ def test_paper_arm_example(tmp_path):
     out = _run("paper_arm.py", tmp_path)
     assert "boundary" in out
     assert len(list(tmp_path.glob("fig_*.png"))) == 12
+    assert (tmp_path / "paper_arm.html").stat().st_size > 100_000
+
+
+def test_example_viewer_leaves_no_server(tmp_path):
+    out = _run("ur5_joint_tracking.py", tmp_path, "--viewer")
+    assert "meshcat viewer: http://127.0.0.1" in out
+    left = subprocess.run(
+        ["pgrep", "-f", "meshcat.servers.zmqserver"], capture_output=True, text=True
+    )
+    assert left.stdout.strip() == "", left.stdout
 
 
 @pytest.mark.parametrize(

@@ -12,7 +12,9 @@ from typing import Any
 
 from tqdm import tqdm
 
+from smc_pin.cli.viewer import add_viewer_arguments, show_run
 from smc_pin.plots import paper_figures
+from smc_pin.robot import load_robot
 from smc_pin.simulation import SimulationResult
 from smc_pin.simulation.paper import (
     PAPER_CASES,
@@ -53,6 +55,7 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
         "--jobs", type=int, default=os.cpu_count() or 1, help="cases run in parallel"
     )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_viewer_arguments(parser, "paper.html")
     parser.set_defaults(func=run)
 
 
@@ -109,9 +112,13 @@ def run(args: argparse.Namespace) -> int:
     for name, result in results.items():
         result.save(out / f"{name}.npz")
     figures = paper_figures(results, out)
+    shown = "nominal" if "nominal" in results else names[0]
+    html = show_run(args, load_robot("su_leung_2link"), results[shown], out / "paper.html")
     print(format_table(metrics))
     print(
         f"\nwrote {out / 'metrics.json'}, {len(results)} .npz and {len(figures)} figures to {out}/ "
         f"in {time.perf_counter() - start:.1f} s (regressor: {args.regressor})"
     )
+    if html is not None:
+        print(f"animation of the {shown!r} case: {html}")
     return 0

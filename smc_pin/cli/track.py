@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from smc_pin.cli.viewer import add_viewer_arguments, show_run
 from smc_pin.errors import ConfigurationError
 from smc_pin.plots import plot_run, plot_task_run
 from smc_pin.robot import load_robot
@@ -74,6 +75,7 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     parser.add_argument("--lock", action="append", default=[], help="a joint to lock (repeat)")
     parser.add_argument("--out", type=Path, default=Path("out/track"), help="output folder")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_viewer_arguments(parser, "track.html")
     parser.set_defaults(func=run)
 
 
@@ -84,7 +86,7 @@ def _rounded(values: np.ndarray, scale: float = 1.0) -> list[float]:
 def run(args: argparse.Namespace) -> int:
     """Run the tracking case, write `metrics.json`, `result.npz` and figures, print a summary."""
     start = time.perf_counter()
-    robot = load_robot(args.robot, args.lock, load_geometry=False)
+    robot = load_robot(args.robot, args.lock, load_geometry=not args.no_html or args.viewer)
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
     t_after = min(2.0 if args.space == "cartesian" else 3.0, 0.5 * args.duration)
@@ -170,9 +172,10 @@ def run(args: argparse.Namespace) -> int:
         )
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
     result.save(out / "result.npz")
+    html = show_run(args, robot, result, out / "track.html")
     print(summary)
     print(
         f"wrote {out / 'metrics.json'}, result.npz and {len(figures)} figures to {out}/ in "
-        f"{time.perf_counter() - start:.1f} s"
+        f"{time.perf_counter() - start:.1f} s" + (f"; animation: {html}" if html else "")
     )
     return 0

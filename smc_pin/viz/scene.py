@@ -1,0 +1,210 @@
+"""`RobotScene`: a robot, its desired "ghost" and task paths in meshcat, animated from a run.
+
+The robot is drawn through `pinocchio.visualize.MeshcatVisualizer` with its visual meshes; a
+URDF with none (su_leung_2link) gets primitives instead: cylinders along the links and spheres
+at the bodies' centres of mass, so the paper's point-mass arm is visible.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import warnings
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import pinocchio as pin
+
+from smc_pin.robot import Robot
+from smc_pin.simulation import SimulationResult
+
+__all__ = ["RobotScene", "primitive_geometry"]
+
+_LINK_COLOR = np.array([0.85, 0.55, 0.15, 1.0])
+_MASS_COLOR = np.array([0.25, 0.25, 0.3, 1.0])
+_GHOST_COLOR = [0.2, 0.55, 1.0, 0.35]
+
+
+def _segment(a: np.ndarray, b: np.ndarray) -> pin.SE3:
+    """The placement of a z-axis cylinder centred between `a` and `b`, pointing from a to b."""
+    axis = b - a
+    length = float(np.linalg.norm(axis))
+    z = axis / length
+    helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    x = np.cross(helper, z)
+    x /= np.linalg.norm(x)
+    rotation = np.column_stack([x, np.cross(z, x), z])
+    return pin.SE3(rotation, 0.5 * (a + b))
+
+
+def primitive_geometry(robot: Robot, radius: float = 0.025) -> pin.GeometryModel:
+    """Cylinders for the links and spheres for the masses, for a URDF without meshes.
+
+    Each body gets a cylinder from its joint to every child joint and to every frame fixed on
+    it (a tool tip), and a sphere at its centre of mass, of volume proportional to its mass.
+    """
+    import coal
+
+    model = robot.model
+    geometry = pin.GeometryModel()
+    max_mass = max(model.inertias[j].mass for j in range(1, model.njoints)) or 1.0
+    for jid in range(1, model.njoints):
+        children = [c for c in range(1, model.njoints) if model.parents[c] == jid]
+        ends = [model.jointPlacements[c].translation for c in children]
+        ends += [
+            f.placement.translation
+            for f in model.frames
+            if f.parentJoint == jid and f.type != pin.FrameType.JOINT and not ends
+        ]
+        for k, end in enumerate(ends):
+            if np.linalg.norm(end) < 1e-6:
+                continue
+            length = float(np.linalg.norm(end))
+            obj = pin.GeometryObject(
+                f"link{jid}_{k}",
+                jid,
+                _segment(np.zeros(3), np.asarray(end)),
+                coal.Cylinder(radius, length),
+            )
+            obj.meshColor = _LINK_COLOR
+            geometry.addGeometryObject(obj)
+        inertia = model.inertias[jid]
+        if inertia.mass > 0:
+            r = 2.5 * radius * (inertia.mass / max_mass) ** (1.0 / 3.0)
+            obj = pin.GeometryObject(
+                f"mass{jid}", jid, pin.SE3(np.eye(3), inertia.lever), coal.Sphere(max(r, radius))
+            )
+            obj.meshColor = _MASS_COLOR
+            geometry.addGeometryObject(obj)
+    return geometry
+
+
+class RobotScene:
+    """A robot (and optionally its translucent desired ghost) in a meshcat viewer.
+
+    Args:
+        robot: the robot to draw (its visual meshes, or primitives when it has none).
+        viewer: a `meshcat.Visualizer` (e.g. `MeshcatServer().visualizer()`).
+        ghost: also draw a translucent ghost for the desired configuration.
+        root: the scene node under which everything is drawn.
+    """
+
+    def __init__(
+        self, robot: Robot, viewer: Any, *, ghost: bool = True, root: str = "smc_pin"
+    ) -> None:
+        from pinocchio.visualize import MeshcatVisualizer
+
+        self.robot = robot
+        self.viewer = viewer
+        self.root = root
+        has_meshes = robot.visual_model is not None and robot.visual_model.ngeoms > 0
+        visual = robot.visual_model if has_meshes else primitive_geometry(robot)
+        self.uses_primitives = not has_meshes
+        self._actual = MeshcatVisualizer(robot.model, None, visual)
+        self._actual.initViewer(viewer=viewer, loadModel=False)
+        with contextlib.redirect_stdout(io.StringIO()):
+            self._actual.loadViewerModel(rootNodeName=f"{root}/robot")
+        self._ghost = None
+        if ghost:
+            self._ghost = MeshcatVisualizer(robot.model, None, visual)
+            self._ghost.initViewer(viewer=viewer, loadModel=False)
+            with contextlib.redirect_stdout(io.StringIO()), warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                self._ghost.loadViewerModel(rootNodeName=f"{root}/ghost", visual_color=_GHOST_COLOR)
+        self.display(robot.home())
+        self.set_camera(self.default_eye(robot))
+
+    @staticmethod
+    def default_eye(robot: Robot) -> np.ndarray:
+        """A camera position `(3,)` [m, world] that frames the whole arm, seen from the side.
+
+        The reach is the sum of the joint offsets and the tool offset; the eye is 2.2 reaches
+        away along (0.35, −1, 0.3), looking at the origin (so a planar arm in the x–z plane
+        is seen face on).
+        """
+        model = robot.model
+        reach = sum(
+            float(np.linalg.norm(model.jointPlacements[j].translation))
+            for j in range(1, model.njoints)
+        )
+        reach += max(float(np.linalg.norm(f.placement.translation)) for f in model.frames)
+        direction = np.array([0.35, -1.0, 0.3])
+        return 2.2 * max(reach, 0.3) * direction / np.linalg.norm(direction)
+
+    def set_camera(self, eye: npt.ArrayLike) -> None:
+        """Put meshcat's default camera at `eye` `(3,)` [m, world], looking at the origin."""
+        x, y, z = (float(c) for c in np.asarray(eye, dtype=float))
+        # the camera object lives in meshcat's y-up frame: world (x, y, z) -> (x, z, -y)
+        self.viewer["/Cameras/default/rotated/<object>"].set_property("position", [x, z, -y])
+
+    @property
+    def node_names(self) -> list[str]:
+        """The scene paths of the robot's geometry nodes."""
+        names = []
+        for obj in self._actual.visual_model.geometryObjects:
+            names.append(self._actual.getViewerNodeName(obj, pin.GeometryType.VISUAL))
+        return names
+
+    def display(self, q: npt.ArrayLike, q_ghost: npt.ArrayLike | None = None) -> None:
+        """Show configuration `q` `(nq,)` (and the ghost at `q_ghost`, default `q`)."""
+        qa = np.asarray(q, dtype=float)
+        self._actual.display(qa)
+        if self._ghost is not None:
+            qg = qa if q_ghost is None else np.asarray(q_ghost, dtype=float)
+            self._ghost.display(qg if np.all(np.isfinite(qg)) else qa)
+
+    def add_path(self, name: str, points: npt.ArrayLike, color: int = 0xFF8800) -> None:
+        """A polyline through `points` `(N, 3)` [m] (world frame), e.g. a frame's path."""
+        import meshcat.geometry as g
+
+        pts = np.asarray(points, dtype=float)
+        pts = pts[np.all(np.isfinite(pts), axis=1)]
+        if len(pts) < 2:
+            return
+        self.viewer[f"{self.root}/paths/{name}"].set_object(
+            g.Line(g.PointsGeometry(pts.T.astype(np.float32)), g.LineBasicMaterial(color=color))
+        )
+
+    def animation(self, result: SimulationResult, fps: float = 30.0, speed: float = 1.0) -> Any:
+        """A meshcat `Animation` of `result`, subsampled to `fps` frames per second of play.
+
+        Args:
+            result: the run (its `q`, and `q_d` for the ghost).
+            fps: displayed frames per second; one frame per `speed / fps` seconds of the run.
+            speed: playback speed (1 = real time).
+
+        Returns:
+            The animation; its frame count is `len(sample_indices(result, fps, speed))`.
+        """
+        from meshcat.animation import Animation
+
+        anim = Animation(default_framerate=fps)
+        for frame_number, k in enumerate(self.sample_indices(result, fps, speed)):
+            with anim.at_frame(self.viewer, frame_number) as frame:
+                self._with_viewer(frame, result.q[k], result.q_d[k])
+        return anim
+
+    @staticmethod
+    def sample_indices(
+        result: SimulationResult, fps: float = 30.0, speed: float = 1.0
+    ) -> np.ndarray:
+        """The samples of `result` shown, one per displayed frame."""
+        step = max(1, round(speed / (fps * result.control_dt)))
+        return np.arange(0, len(result.t), step)
+
+    def _with_viewer(self, viewer: Any, q: np.ndarray, q_ghost: np.ndarray) -> None:
+        """Display through another viewer object (an animation frame)."""
+        visualizers = [self._actual] + ([self._ghost] if self._ghost is not None else [])
+        saved = [v.viewer for v in visualizers]
+        try:
+            for v in visualizers:
+                v.viewer = viewer
+            self.display(q, q_ghost)
+        finally:
+            for v, old in zip(visualizers, saved, strict=True):
+                v.viewer = old
+
+    def play(self, anim: Any, repetitions: int = 1) -> None:
+        """Send `anim` to the viewer and play it."""
+        self.viewer.set_animation(anim, play=True, repetitions=repetitions)
