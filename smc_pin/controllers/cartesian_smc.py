@@ -8,18 +8,9 @@ with `x̃ = x − x_d`, and the same law (switching, bound estimation, boundary 
 nominal) is applied to `Φ(q, q̇, q̇_r, q̈_r)` and `s` — the same code as `JointSMC`
 (`SlidingModeController`). On the sliding surface `s = 0`, `J s = 0` gives `ẋ̃ + Λ x̃ = 0` (38).
 
-Frame convention: LOCAL_WORLD_ALIGNED throughout. Positions and linear velocities are those of
-the frame origin in world coordinates; angular velocities are in world coordinates; the pose
-error is `(p − p_d, log3(R R_dᵀ))` and its rate `(ṗ − ṗ_d, ω − ω_d)` (the first-order rate of
-the SO(3) log, exact at zero error). `J` and `J̇` are Pinocchio's frame Jacobian and its time
-variation in LOCAL_WORLD_ALIGNED (`J̇` is the time derivative of that `J`).
-
-`J⁺`: from the SVD `J = U Σ Vᵀ`, `J⁺ = V diag(σ_i / (σ_i² + λ²)) Uᵀ` with the damping
-`λ² = λ_max² (1 − (σ_min / ε)²)` when `σ_min < ε`, else 0. Away from singularities this is the
-exact inverse (square `J`, the paper) or the pseudo-inverse (redundant arms); near one,
-`‖J⁺‖ ≤ max(1 / ε, 1 / (2 λ_max))` keeps `q̇_r` and the torque bounded. On a redundant arm
-(nv > task dimension) a null-space term `N (−k_n (q ⊖ q_p))`, `N = I − V Vᵀ` (the projector
-onto the null space of `J`), holds the posture `q_p`, with `N (−k_n q̇)` in `q̈_r`.
+Frame convention (LOCAL_WORLD_ALIGNED), the pose error `(p − p_d, log3(R R_dᵀ))`, the damped
+inverse `J⁺` near singularities and the null-space posture of redundant arms: see
+`smc_pin.controllers.task_space` and docs/cartesian.md.
 """
 
 from __future__ import annotations
@@ -30,43 +21,17 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-import pinocchio as pin
 
 from smc_pin._validation import as_gain_matrix, as_vector, check_dt
 from smc_pin.controllers.base import TaskController
 from smc_pin.controllers.law import RobustGains
 from smc_pin.controllers.smc_base import SlidingModeController
-from smc_pin.errors import ConfigurationError, InputError
+from smc_pin.controllers.task_space import TaskSpace
+from smc_pin.errors import ConfigurationError
 from smc_pin.regressor import Regressor, SlotineLiRegressor
 from smc_pin.robot import Robot
 
-__all__ = ["TASK_MODES", "CartesianSMC", "as_pose"]
-
-TASK_MODES = ("position", "pose")
-_WORLD = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-
-
-def as_pose(x: Any, name: str = "x_d") -> pin.SE3:
-    """A `pin.SE3` from an SE3 or a 4×4 homogeneous matrix.
-
-    Raises:
-        InputError: if `x` is neither, is not finite, or its rotation is not a rotation.
-    """
-    if isinstance(x, pin.SE3):
-        mat = np.asarray(x.homogeneous)
-    else:
-        try:
-            mat = np.asarray(x, dtype=float)
-        except (TypeError, ValueError):
-            raise InputError(f"{name} must be a pin.SE3 or a 4x4 matrix, got {x!r}") from None
-        if mat.shape != (4, 4):
-            raise InputError(f"{name} must be a pin.SE3 or a 4x4 matrix, got shape {mat.shape}")
-    if not np.all(np.isfinite(mat)):
-        raise InputError(f"{name} must be finite")
-    rot = mat[:3, :3]
-    if not np.allclose(rot.T @ rot, np.eye(3), atol=1e-6) or np.linalg.det(rot) < 0:
-        raise InputError(f"the rotation of {name} is not a rotation matrix")
-    return x if isinstance(x, pin.SE3) else pin.SE3(rot.copy(), mat[:3, 3].copy())
+__all__ = ["CartesianSMC"]
 
 
 class CartesianSMC(SlidingModeController, TaskController):
@@ -134,48 +99,21 @@ class CartesianSMC(SlidingModeController, TaskController):
             inertia_scaled=inertia_scaled,
             torque_limit=torque_limit,
         )
-        if mode not in TASK_MODES:
-            raise ConfigurationError(f"mode must be one of {TASK_MODES}, got {mode!r}")
-        self.mode = mode
-        self.frame = frame
-        self.frame_id = self.robot.frame_id(frame)
-        if mode == "pose":
-            if axes is not None:
-                raise ConfigurationError("axes are for mode='position'; pose mode uses all six")
-            rows = np.arange(6)
-        else:
-            chosen = (0, 1, 2) if axes is None else tuple(int(a) for a in axes)
-            if not chosen or len(set(chosen)) != len(chosen) or not set(chosen) <= {0, 1, 2}:
-                raise ConfigurationError(f"axes must be distinct indices among 0, 1, 2, got {axes}")
-            rows = np.array(chosen)
-        self._rows = rows
-        self.task_dim = int(rows.size)
-        self.Lambda = as_gain_matrix(Lambda, self.task_dim, "Lambda")
-        for name, value in (
-            ("singular_threshold", singular_threshold),
-            ("max_damping", max_damping),
-            ("posture_gain", posture_gain),
-        ):
-            if not np.isfinite(value) or value <= 0:
-                raise ConfigurationError(f"{name} must be finite and > 0, got {value!r}")
-        self.singular_threshold = float(singular_threshold)
-        self.max_damping = float(max_damping)
-        self.posture_gain = float(posture_gain)
-        self.redundant = self.nv > self.task_dim
-        self._posture_given = None if posture is None else as_vector(posture, self.nq, "posture")
-        self._posture: np.ndarray | None = (
-            None if self._posture_given is None else self._posture_given.copy()
+        self.task = TaskSpace(
+            self.robot,
+            frame,
+            mode,
+            axes=axes,
+            singular_threshold=singular_threshold,
+            max_damping=max_damping,
+            posture=posture,
+            posture_gain=posture_gain,
         )
-        self._data = self._model.createData()
-        self._fk_data = self._model.createData()
-        k = self.task_dim
-        self._x_err = np.zeros(k)
+        self.Lambda = as_gain_matrix(Lambda, self.task.dim, "Lambda")
+        k = self.task.dim
         self._xdot_err = np.zeros(k)
         self._xdot_r = np.zeros(k)
         self._xddot_r = np.zeros(k)
-        self._posture_err = np.zeros(self.nv)
-        self.sigma_min = np.inf
-        self.damping = 0.0
 
     @classmethod
     def auto(
@@ -212,76 +150,80 @@ class CartesianSMC(SlidingModeController, TaskController):
 
     # --- state -----------------------------------------------------------------------------
     @property
+    def frame(self) -> str:  # type: ignore[override]
+        """The controlled frame."""
+        return self.task.frame
+
+    @property
+    def mode(self) -> str:
+        """`"position"` or `"pose"`."""
+        return self.task.mode
+
+    @property
+    def task_dim(self) -> int:  # type: ignore[override]
+        """k, the dimension of the task error."""
+        return self.task.dim
+
+    @property
+    def redundant(self) -> bool:
+        """Whether nv exceeds the task dimension (a null-space posture is held)."""
+        return self.task.redundant
+
+    @property
+    def damping(self) -> float:
+        """The damping λ of `J⁺` at the last step (0 away from singularities)."""
+        return self.task.damping
+
+    @property
+    def sigma_min(self) -> float:
+        """The smallest singular value of `J` at the last step."""
+        return self.task.sigma_min
+
+    @property
+    def singular_threshold(self) -> float:
+        """ε: damping starts when `sigma_min` is below it."""
+        return self.task.singular_threshold
+
+    @property
+    def max_damping(self) -> float:
+        """λ_max, the damping at a singularity."""
+        return self.task.max_damping
+
+    @property
+    def posture_gain(self) -> float:
+        """k_n [1/s]."""
+        return self.task.posture_gain
+
+    @property
     def task_error(self) -> np.ndarray:
         """Task error x̃ `(k,)` of the last step: `p − p_d` [m] (and `log3(R R_dᵀ)` [rad])."""
-        return np.array(self._x_err)
+        return np.array(self.task.error)
 
     @property
     def posture_error(self) -> np.ndarray:
         """`q ⊖ q_p` `(nv,)` [rad] of the last step (zeros on a non-redundant task)."""
-        return np.array(self._posture_err)
+        return np.array(self.task.posture_error)
 
     @property
     def posture(self) -> np.ndarray | None:
         """The posture held in the null space (None until the first step sets it)."""
-        return None if self._posture is None else np.array(self._posture)
+        return None if self.task.posture is None else np.array(self.task.posture)
 
     def reset(self) -> None:
         """Restore the initial estimates; the default posture is taken again at the next step."""
         super().reset()
-        self._posture = None if self._posture_given is None else self._posture_given.copy()
-        self._x_err[:] = 0.0
-
-    # --- inputs ----------------------------------------------------------------------------
-    def _task_reference(
-        self, x_d: Any, xdot_d: npt.ArrayLike, xddot_d: npt.ArrayLike
-    ) -> tuple[pin.SE3 | np.ndarray, np.ndarray, np.ndarray]:
-        """Check and convert the desired pose or point, velocity and acceleration."""
-        if self.mode == "pose":
-            return as_pose(x_d), as_vector(xdot_d, 6, "xdot_d"), as_vector(xddot_d, 6, "xddot_d")
-        if isinstance(x_d, pin.SE3) or np.shape(x_d) == (4, 4):
-            point = np.asarray(as_pose(x_d).translation)[self._rows]
-        else:
-            point = self._task_vector(x_d, "x_d", twist=False)
-        return point, self._task_vector(xdot_d, "xdot_d"), self._task_vector(xddot_d, "xddot_d")
-
-    def _task_vector(self, value: Any, name: str, *, twist: bool = True) -> np.ndarray:
-        """A task-space vector `(k,)`.
-
-        A `(3,)` point or a `(6,)` twist (linear part first) is reduced to the controlled rows.
-        """
-        try:
-            arr = np.asarray(value, dtype=float)
-        except (TypeError, ValueError):
-            raise InputError(f"{name} must be numeric with shape ({self.task_dim},)") from None
-        full = ((3,), (6,)) if twist else ((3,),)
-        if arr.shape in full and arr.shape != (self.task_dim,):
-            arr = arr[self._rows]
-        return as_vector(arr, self.task_dim, name)
+        self.task.reset()
 
     def task_error_at(self, q: npt.ArrayLike, x_d: Any) -> np.ndarray:
         """The task error `(k,)` at configuration `q` against `x_d`, without touching the state.
 
         The simulator uses it to measure the plant's true task error.
         """
-        qa = as_vector(q, self.nq, "q")
-        target, _, _ = self._task_reference(x_d, np.zeros(6), np.zeros(6))
-        pin.framesForwardKinematics(self._model, self._fk_data, qa)
-        return self._error(self._fk_data.oMf[self.frame_id], target)
+        return self.task.error_at(q, x_d)
 
     def frame_position(self, q: npt.ArrayLike) -> np.ndarray:
         """World position `(3,)` [m] of the controlled frame at `q`."""
-        qa = as_vector(q, self.nq, "q")
-        pin.framesForwardKinematics(self._model, self._fk_data, qa)
-        return np.array(self._fk_data.oMf[self.frame_id].translation)
-
-    def _error(self, placement: pin.SE3, target: pin.SE3 | np.ndarray) -> np.ndarray:
-        if isinstance(target, pin.SE3):
-            err = np.empty(6)
-            err[:3] = placement.translation - target.translation
-            err[3:] = pin.log3(placement.rotation @ target.rotation.T)
-            return err
-        return np.asarray(np.asarray(placement.translation)[self._rows] - target)
+        return self.task.frame_position(q)
 
     # --- the control period ----------------------------------------------------------------
     def step(
@@ -312,37 +254,17 @@ class CartesianSMC(SlidingModeController, TaskController):
         """
         qa = as_vector(q, self.nq, "q")
         va = as_vector(v, self.nv, "v")
-        target, xd_dot, xd_ddot = self._task_reference(x_d, xdot_d, xddot_d)
+        target, xd_dot, xd_ddot = self.task.reference(x_d, xdot_d, xddot_d)
         h = check_dt(dt)
-        model, data, rows = self._model, self._data, self._rows
-        pin.computeJointJacobiansTimeVariation(model, data, qa, va)
-        pin.updateFramePlacement(model, data, self.frame_id)
-        J = pin.getFrameJacobian(model, data, self.frame_id, _WORLD)[rows]
-        dJ = pin.getFrameJacobianTimeVariation(model, data, self.frame_id, _WORLD)[rows]
-        self._x_err[:] = self._error(data.oMf[self.frame_id], target)  # x̃ = x − x_d
+        J, dJ = self.task.kinematics(qa, va, target)  # x̃ = x − x_d in task.error
         np.subtract(J @ va, xd_dot, out=self._xdot_err)  # ẋ̃ = J q̇ − ẋ_d
-        np.subtract(xd_dot, self.Lambda @ self._x_err, out=self._xdot_r)  # ẋ_d − Λ x̃
+        np.subtract(xd_dot, self.Lambda @ self.task.error, out=self._xdot_r)  # ẋ_d − Λ x̃
         np.subtract(xd_ddot, self.Lambda @ self._xdot_err, out=self._xddot_r)  # ẍ_d − Λ ẋ̃
-        pinv, null = self._inverse(J)
+        pinv, null = self.task.inverse(J)
         self._v_r[:] = pinv @ self._xdot_r  # (34)
         self._a_r[:] = pinv @ (self._xddot_r - dJ @ self._v_r)  # (35)
         if null is not None:
-            if self._posture is None:
-                self._posture = qa.copy()
-            self._posture_err[:] = pin.difference(model, self._posture, qa)
-            self._v_r -= self.posture_gain * (null @ self._posture_err)
-            self._a_r -= self.posture_gain * (null @ va)
+            dv, da = self.task.posture_terms(qa, va, null)
+            self._v_r += dv
+            self._a_r += da
         return self._apply_law(qa, va, h)  # s = q̇ − q̇_r (36), then (8)-(10)
-
-    def _inverse(self, J: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
-        """The damped inverse `J⁺` `(nv, k)` and, on a redundant task, the projector `N`."""
-        u, sv, vt = np.linalg.svd(J, full_matrices=False)
-        smallest = float(sv[-1])
-        eps = self.singular_threshold
-        damping_sq = self.max_damping**2 * (1.0 - (smallest / eps) ** 2) if smallest < eps else 0.0
-        self.sigma_min = smallest
-        self.damping = float(np.sqrt(damping_sq))
-        pinv = (vt.T * (sv / (sv * sv + damping_sq))) @ u.T
-        if not self.redundant:
-            return pinv, None
-        return pinv, np.eye(self.nv) - vt.T @ vt
