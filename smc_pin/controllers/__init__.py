@@ -1,23 +1,37 @@
-"""Controllers: the sliding mode controllers with bound estimation and the law they share."""
+"""Controllers: the sliding mode controllers with bound estimation, and baselines.
 
+The SMCs share one law; the baselines are computed torque, Slotine–Li adaptive control,
+classic SMC with fixed bounds and task-space computed torque.
+"""
+
+from smc_pin.controllers.adaptive import SlotineLiAdaptive
 from smc_pin.controllers.base import Controller, JointController, TaskController
 from smc_pin.controllers.cartesian_smc import CartesianSMC
+from smc_pin.controllers.classic_smc import ClassicSMC
+from smc_pin.controllers.computed_torque import ComputedTorque
 from smc_pin.controllers.inertia import ModelInertia
+from smc_pin.controllers.joint_reference import JointReference
 from smc_pin.controllers.joint_smc import JointSMC
 from smc_pin.controllers.law import BoundEstimationLaw, RobustGains, sat
 from smc_pin.controllers.smc_base import SlidingModeController
+from smc_pin.controllers.task_computed_torque import TaskComputedTorque
 from smc_pin.controllers.task_space import TASK_MODES, TaskSpace, as_pose
 
 __all__ = [
     "TASK_MODES",
     "BoundEstimationLaw",
     "CartesianSMC",
+    "ClassicSMC",
+    "ComputedTorque",
     "Controller",
     "JointController",
+    "JointReference",
     "JointSMC",
     "ModelInertia",
     "RobustGains",
     "SlidingModeController",
+    "SlotineLiAdaptive",
+    "TaskComputedTorque",
     "TaskController",
     "TaskSpace",
     "as_pose",

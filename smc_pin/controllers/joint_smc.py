@@ -8,10 +8,10 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-import pinocchio as pin
 
-from smc_pin._validation import as_gain_matrix, as_vector, check_dt
+from smc_pin._validation import check_dt
 from smc_pin.controllers.base import JointController
+from smc_pin.controllers.joint_reference import JointReference
 from smc_pin.controllers.law import RobustGains
 from smc_pin.controllers.smc_base import SlidingModeController
 from smc_pin.errors import ConfigurationError
@@ -48,7 +48,8 @@ class JointSMC(SlidingModeController, JointController):
         inertia_scaled: `Kd` is per unit inertia [1/s] and multiplied by the model's `M(q)`
             every step (`K_d = L Kd Lᵀ`, `M = L Lᵀ`); the layer bandwidth uses the same `M(q)`.
         torque_limit: None, `"urdf"` (the URDF effort limits) or `(nv,)` [N·m]: torques are
-            clipped and the adaptation frozen while they are (anti-windup).
+            scaled down as a whole to fit and the adaptation frozen meanwhile (anti-windup).
+        adaptive: False freezes η̂ and σ̂ (classic SMC with fixed bounds, `ClassicSMC`).
 
     Raises:
         ConfigurationError: if Λ or K_d is not positive definite (the message says which), or
@@ -69,6 +70,7 @@ class JointSMC(SlidingModeController, JointController):
         layer_inertia: npt.ArrayLike | None = None,
         inertia_scaled: bool = False,
         torque_limit: str | npt.ArrayLike | None = None,
+        adaptive: bool = True,
     ) -> None:
         super().__init__(
             regressor,
@@ -82,10 +84,10 @@ class JointSMC(SlidingModeController, JointController):
             layer_inertia=layer_inertia,
             inertia_scaled=inertia_scaled,
             torque_limit=torque_limit,
+            adaptive=adaptive,
         )
-        self.Lambda = as_gain_matrix(Lambda, self.nv, "Lambda")
-        self._q_err = np.zeros(self.nv)
-        self._v_err = np.zeros(self.nv)
+        self._ref = JointReference(self.robot, Lambda)
+        self._v_r, self._a_r = self._ref.v_r, self._ref.a_r  # the law reads them in place
 
     @classmethod
     def auto(
@@ -119,15 +121,19 @@ class JointSMC(SlidingModeController, JointController):
 
     # --- state -----------------------------------------------------------------------------
     @property
+    def Lambda(self) -> np.ndarray:
+        """Λ `(nv, nv)` [1/s]."""
+        return np.array(self._ref.Lambda)
+
+    @property
     def q_error(self) -> np.ndarray:
         """Tracking error q̃ = q ⊖ q_d `(nv,)` [rad] of the last step."""
-        return np.array(self._q_err)
+        return np.array(self._ref.q_error)
 
     def reset(self) -> None:
         """Restore the initial bound estimates and σ̂; zero s and q̃."""
         super().reset()
-        self._q_err[:] = 0.0
-        self._v_err[:] = 0.0
+        self._ref.reset()
 
     # --- the control period ----------------------------------------------------------------
     def step(
@@ -154,17 +160,7 @@ class JointSMC(SlidingModeController, JointController):
         Raises:
             InputError: on a wrong shape, a NaN or Inf, or `dt <= 0`.
         """
-        nq, nv = self.nq, self.nv
-        qa = as_vector(q, nq, "q")
-        va = as_vector(v, nv, "v")
-        qda = as_vector(q_d, nq, "q_d")
-        vda = as_vector(v_d, nv, "v_d")
-        ada = as_vector(a_d, nv, "a_d")
+        qa, va, qda, vda, ada = self._ref.check(q, v, q_d, v_d, a_d)
         h = check_dt(dt)
-        self._q_err[:] = pin.difference(self._model, qda, qa)  # q̃ = q ⊖ q_d
-        np.subtract(va, vda, out=self._v_err)  # q̃̇
-        np.dot(self.Lambda, self._q_err, out=self._v_r)
-        np.subtract(vda, self._v_r, out=self._v_r)  # q̇_r = q̇_d − Λ q̃       (6)
-        np.dot(self.Lambda, self._v_err, out=self._a_r)
-        np.subtract(ada, self._a_r, out=self._a_r)  # q̈_r = q̈_d − Λ q̃̇
+        self._ref.update(qa, va, qda, vda, ada)  # q̃, q̇_r = q̇_d − Λ q̃ (6), q̈_r = q̈_d − Λ q̃̇
         return self._apply_law(qa, va, h)  # s = q̃̇ + Λ q̃ = q̇ − q̇_r   (4), then (8)-(10)

@@ -88,6 +88,8 @@ class BoundEstimationLaw:
         torque_limit: `(nv,)` or scalar [N·m]: a torque beyond ±limit on any joint is scaled
             down as a whole vector until it fits, and the adaptation is frozen in that period
             (anti-windup). None: no limit.
+        adaptive: False for classic sliding mode control with fixed bounds `eta0` (no
+            adaptation of η̂ or σ̂; `Gamma` is then unused).
 
     Raises:
         ConfigurationError: on a gain of the wrong shape, a non-positive rate or thickness, or
@@ -108,8 +110,10 @@ class BoundEstimationLaw:
         layer_inertia: npt.ArrayLike | None = None,
         inertia_scaled: bool = False,
         torque_limit: npt.ArrayLike | None = None,
+        adaptive: bool = True,
     ) -> None:
         n, m = n_joints, n_params
+        self.adaptive = bool(adaptive)
         self.torque_limit = (
             None if torque_limit is None else as_positive_vector(torque_limit, n, "torque_limit")
         )
@@ -269,6 +273,8 @@ class BoundEstimationLaw:
                 # the torque compensates, and destabilise light distal joints
                 out /= excess
                 return out  # anti-windup: no adaptation while the torque is saturated
+        if not self.adaptive:
+            return out
         # adaptation: η̂̇ = Γ abs(Φᵀ s_adapt), σ̂̇0 = ζ0 ‖s_adapt‖², σ̂̇1 = ζ1 ‖s_adapt‖
         if phi is None:
             np.abs(y, out=self._rate)

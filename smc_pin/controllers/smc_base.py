@@ -105,6 +105,7 @@ class SlidingModeController(Controller):
             every step (`K_d = L Kd Lᵀ`, `M = L Lᵀ`); the layer bandwidth uses the same `M(q)`.
         torque_limit: None, `"urdf"` (the URDF effort limits) or `(nv,)` [N·m]: a torque beyond
             a limit is scaled down as a whole and the adaptation frozen (anti-windup).
+        adaptive: False freezes η̂ and σ̂ at their initial values (classic SMC, fixed bounds).
 
     Raises:
         ConfigurationError: on a gain of the wrong shape, or a K_d that is not positive
@@ -124,6 +125,7 @@ class SlidingModeController(Controller):
         layer_inertia: npt.ArrayLike | None = None,
         inertia_scaled: bool = False,
         torque_limit: str | npt.ArrayLike | None = None,
+        adaptive: bool = True,
     ) -> None:
         if not isinstance(regressor, Regressor):
             raise ConfigurationError(
@@ -145,6 +147,7 @@ class SlidingModeController(Controller):
             layer_inertia=layer_inertia,
             inertia_scaled=inertia_scaled,
             torque_limit=resolve_torque_limit(regressor.robot, torque_limit),
+            adaptive=adaptive,
         )
         self._model = self.robot.model
         self._inertia = ModelInertia(self.robot) if inertia_scaled else None
