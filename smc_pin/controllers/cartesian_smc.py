@@ -56,7 +56,8 @@ class CartesianSMC(SlidingModeController, TaskController):
         posture: the posture `(nq,)` held in the null space of redundant arms; default: the
             configuration at the first step after construction or `reset()`.
         posture_gain: k_n > 0 [1/s].
-        layer_bandwidth, layer_inertia, inertia_scaled, torque_limit: as for `JointSMC`.
+        layer_bandwidth, layer_inertia, inertia_scaled, torque_limit, adaptive: as for
+            `JointSMC`.
 
     Raises:
         ConfigurationError: on an unknown mode, bad axes, bad gains.
@@ -85,6 +86,7 @@ class CartesianSMC(SlidingModeController, TaskController):
         layer_inertia: npt.ArrayLike | None = None,
         inertia_scaled: bool = False,
         torque_limit: str | npt.ArrayLike | None = None,
+        adaptive: bool = True,
     ) -> None:
         super().__init__(
             regressor,
@@ -98,6 +100,7 @@ class CartesianSMC(SlidingModeController, TaskController):
             layer_inertia=layer_inertia,
             inertia_scaled=inertia_scaled,
             torque_limit=torque_limit,
+            adaptive=adaptive,
         )
         self.task = TaskSpace(
             self.robot,

@@ -9,8 +9,10 @@ the classical acceleration).
 
 `J⁺`: from the SVD `J = U Σ Vᵀ`, `J⁺ = V diag(σ_i / (σ_i² + λ²)) Uᵀ` with the damping
 `λ² = λ_max² (1 − (σ_min / ε)²)` when `σ_min < ε`, else 0. Away from singularities this is the
-exact inverse (square `J`) or the pseudo-inverse (redundant arms); near one,
-`‖J⁺‖ ≤ max(1 / ε, 1 / (2 λ_max))` keeps the joint reference bounded. On a redundant arm
+exact inverse (square `J`) or the pseudo-inverse (redundant arms); near one, the gain
+`σ / (σ² + λ²)` stays below `1 / ε` when `λ_max ≥ ε / √2` (the default `λ_max = ε`), and below
+`1 / (2 λ_max √(1 − λ_max² / ε²))` otherwise (`TaskSpace.inverse_gain_bound`): the joint
+reference stays bounded. On a redundant arm
 (nv > task dimension) `N = I − V Vᵀ` projects onto the null space of `J`, where a posture
 `q_p` is held by `−k_n N (q ⊖ q_p)` (velocity) and `−k_n N q̇` (acceleration).
 """
@@ -200,6 +202,18 @@ class TaskSpace:
         return np.array(self._fk_data.oMf[self.frame_id].translation)
 
     # --- inverse and null space ------------------------------------------------------------
+    def inverse_gain_bound(self) -> float:
+        """The largest `‖J⁺ y‖ / ‖y‖` the damped inverse can give, over every `J`.
+
+        `σ / (σ² + λ²(σ))` with `λ² = λ_max² (1 − σ²/ε²)` below ε peaks at
+        `σ* = λ_max / √(1 − λ_max²/ε²)` when `λ_max < ε/√2`, with the value
+        `1 / (2 λ_max √(1 − λ_max²/ε²))`; otherwise it is largest at σ = ε: `1 / ε`.
+        """
+        eps, lam = self.singular_threshold, self.max_damping
+        if lam >= eps / np.sqrt(2.0):
+            return 1.0 / eps
+        return float(1.0 / (2.0 * lam * np.sqrt(1.0 - (lam / eps) ** 2)))
+
     def inverse(self, J: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
         """The damped inverse `J⁺ (nv, k)` and, on a redundant task, the projector `N`."""
         u, sv, vt = np.linalg.svd(J, full_matrices=False)

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import contextlib
 import io
-import warnings
 from typing import Any
 
 import numpy as np
@@ -38,6 +37,12 @@ def _segment(a: np.ndarray, b: np.ndarray) -> pin.SE3:
     return pin.SE3(rotation, 0.5 * (a + b))
 
 
+def _is_primitive(obj: pin.GeometryObject) -> bool:
+    import coal
+
+    return isinstance(obj.geometry, coal.ShapeBase)
+
+
 def primitive_geometry(robot: Robot, radius: float = 0.025) -> pin.GeometryModel:
     """Cylinders for the links and spheres for the masses, for a URDF without meshes.
 
@@ -52,11 +57,14 @@ def primitive_geometry(robot: Robot, radius: float = 0.025) -> pin.GeometryModel
     for jid in range(1, model.njoints):
         children = [c for c in range(1, model.njoints) if model.parents[c] == jid]
         ends = [model.jointPlacements[c].translation for c in children]
-        ends += [
-            f.placement.translation
-            for f in model.frames
-            if f.parentJoint == jid and f.type != pin.FrameType.JOINT and not ends
-        ]
+        if not ends:  # a last body: draw it to its farthest fixed frame (the tool), once
+            tips = [
+                f.placement.translation
+                for f in model.frames
+                if f.parentJoint == jid and f.type != pin.FrameType.JOINT
+            ]
+            if tips:
+                ends = [max(tips, key=lambda p: float(np.linalg.norm(p)))]
         for k, end in enumerate(ends):
             if np.linalg.norm(end) < 1e-6:
                 continue
@@ -107,11 +115,21 @@ class RobotScene:
             self._actual.loadViewerModel(rootNodeName=f"{root}/robot")
         self._ghost = None
         if ghost:
-            self._ghost = MeshcatVisualizer(robot.model, None, visual)
+            # a translucent copy. Mesh files (.dae) would keep their own opaque materials
+            # (pinocchio 4.1 puts an override material where meshcat does not read it), so
+            # the ghost is drawn from the meshes coal already loaded (triangles, scale applied)
+            ghost_visual = pin.GeometryModel()
+            for source in visual.geometryObjects:
+                obj = source.copy()
+                if obj.meshPath and not _is_primitive(obj):
+                    obj.meshPath = ""
+                    obj.meshScale = np.ones(3)
+                obj.meshColor = np.array(_GHOST_COLOR)
+                ghost_visual.addGeometryObject(obj)
+            self._ghost = MeshcatVisualizer(robot.model, None, ghost_visual)
             self._ghost.initViewer(viewer=viewer, loadModel=False)
-            with contextlib.redirect_stdout(io.StringIO()), warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                self._ghost.loadViewerModel(rootNodeName=f"{root}/ghost", visual_color=_GHOST_COLOR)
+            with contextlib.redirect_stdout(io.StringIO()):
+                self._ghost.loadViewerModel(rootNodeName=f"{root}/ghost")
         self.display(robot.home())
         self.set_camera(self.default_eye(robot))
 

@@ -8,7 +8,9 @@ class starts the server itself, bound to 127.0.0.1, and stops it
 - at interpreter exit (`atexit`), including after an uncaught exception;
 - on SIGINT (Ctrl-C) and SIGTERM: the handler stops every server, then defers to the previous
   handler (KeyboardInterrupt for SIGINT, exit code 128 + 15 for SIGTERM);
-- on Linux, when the parent dies by any signal, SIGKILL included (`PR_SET_PDEATHSIG`).
+- on Linux, when the parent dies by any signal, SIGKILL included (`PR_SET_PDEATHSIG`). Linux
+  sends that signal when the *thread* that forked the server exits, so it is armed only for
+  servers started from the main thread; others rely on the exit and signal handlers.
 """
 
 from __future__ import annotations
@@ -126,7 +128,7 @@ class MeshcatServer:
             stderr=subprocess.STDOUT,
             stdin=subprocess.DEVNULL,
             start_new_session=True,
-            preexec_fn=_die_with_parent if sys.platform.startswith("linux") else None,
+            preexec_fn=_die_with_parent if self._may_die_with_parent() else None,
         )
         _SERVERS.add(self)
         lines: list[str] = []
@@ -151,6 +153,12 @@ class MeshcatServer:
         drain = threading.Thread(target=self._drain, daemon=True)  # never let the pipe fill
         drain.start()
         return self
+
+    @staticmethod
+    def _may_die_with_parent() -> bool:
+        """PDEATHSIG fires when the forking thread exits: only arm it from the main thread."""
+        on_linux = sys.platform.startswith("linux")
+        return on_linux and threading.current_thread() is threading.main_thread()
 
     def _drain(self) -> None:
         proc = self._proc

@@ -1,0 +1,215 @@
+"""`run_bench`: both benchmarks, written as JSON, a markdown report and figures."""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from smc_pin._version import __version__
+from smc_pin.benchmarks.quality import CONTROLLER_GAINS, QualityRow, run_quality
+from smc_pin.benchmarks.timing import (
+    TimingRow,
+    serial_chain,
+    simulator_real_time_factor,
+    time_robot,
+    wall_time_paper,
+)
+from smc_pin.robot import load_robot
+from smc_pin.simulation import SimulationResult
+
+__all__ = ["machine_description", "run_bench"]
+
+ARMS = ("ur5", "panda", "xarm7", "z1")
+CHAINS = (2, 4, 8, 16, 30)
+
+
+def machine_description() -> str:
+    """CPU model, core count, Python and numpy versions."""
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    import pinocchio as pin
+
+    return (
+        f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}, "
+        f"numpy {np.__version__}, pinocchio {pin.__version__}"
+    )
+
+
+def run_bench(
+    out_dir: str | Path, quick: bool = False, log: Callable[[str], None] = print
+) -> dict[str, Any]:
+    """Run the quality and timing benchmarks; write `bench.json`, `benchmarks.md`, figures.
+
+    Args:
+        out_dir: the folder to write to (`docs` regenerates docs/benchmarks.md).
+        quick: a short smoke run (CI).
+        log: progress messages.
+    """
+    out = Path(out_dir)
+    (out / "img").mkdir(parents=True, exist_ok=True)
+    start = time.perf_counter()
+    rows, kept = run_quality(quick, progress=lambda msg: log(f"quality: {msg}"))
+    repeats = 200 if quick else 2000
+    timing: list[TimingRow] = []
+    for name in ARMS[:1] if quick else ARMS:
+        log(f"timing: {name}")
+        timing += time_robot(load_robot(name, load_geometry=False), repeats)
+    for n in CHAINS[:2] if quick else CHAINS:
+        log(f"timing: chain of {n}")
+        timing += time_robot(serial_chain(n), repeats)
+    rtf = simulator_real_time_factor(0.5 if quick else 2.0)
+    paper_wall = None if quick else wall_time_paper()
+    report = {
+        "version": __version__,
+        "quick": quick,
+        "machine": machine_description(),
+        "quality": [r.as_dict() for r in rows],
+        "timing": [t.as_dict() for t in timing],
+        "simulator_real_time_factor": rtf,
+        "paper_all_wall_s": paper_wall,
+        "gains": CONTROLLER_GAINS,
+        "elapsed_s": time.perf_counter() - start,
+    }
+    (out / "bench.json").write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
+    figures = _figures(rows, timing, kept, out / "img")
+    (out / "benchmarks.md").write_text(
+        _markdown(report, rows, timing, figures, out), encoding="utf-8"
+    )
+    return report
+
+
+def _figures(
+    rows: list[QualityRow],
+    timing: list[TimingRow],
+    kept: dict[str, SimulationResult],
+    folder: Path,
+) -> list[Path]:
+    written = []
+    chains = [t for t in timing if t.robot.startswith("chain")]
+    if chains:
+        fig = Figure(figsize=(6.4, 4.0), layout="constrained")
+        ax = fig.add_subplot()
+        for op in (
+            "3 x computeJointTorqueRegressor",
+            "JointSMC.auto step",
+            "CartesianSMC.auto step (pose)",
+            "aba",
+        ):
+            pts = sorted((t.nv, t.median_us) for t in chains if t.operation == op)
+            if pts:
+                ax.plot(*zip(*pts, strict=True), marker="o", label=op)
+        ax.set(
+            xlabel="joints", ylabel="median time per call [µs]", title="cost vs number of joints"
+        )
+        ax.set_xscale("log", base=2)
+        ax.set_yscale("log")
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=7)
+        written.append(folder / "bench_timing_chains.png")
+        fig.savefig(written[-1], dpi=110)
+    cases = sorted({key.split("/")[0] for key in kept})
+    for case in cases:
+        fig = Figure(figsize=(6.4, 3.6), layout="constrained")
+        ax = fig.add_subplot()
+        for key, result in kept.items():
+            if not key.startswith(case + "/"):
+                continue
+            if result.x_error.shape[1]:
+                err = 1e3 * np.linalg.norm(result.x_error[:, :3], axis=1)
+                ylabel = "position error [mm]"
+            else:
+                err = np.degrees(np.max(np.abs(result.q_error), axis=1))
+                ylabel = "worst joint error [deg]"
+            ax.plot(result.t, err, lw=0.8, label=key.split("/", 1)[1])
+        ax.set(xlabel="t [s]", ylabel=ylabel, title=case, yscale="log")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+        slug = "".join(c if c.isalnum() else "_" for c in case).strip("_")
+        written.append(folder / f"bench_{slug}.png")
+        fig.savefig(written[-1], dpi=110)
+    return written
+
+
+def _fmt(x: float, digits: int = 3) -> str:
+    if x is None or (isinstance(x, float) and np.isnan(x)):
+        return "diverged"
+    return f"{x:.{digits}g}"
+
+
+def _markdown(
+    report: dict[str, Any],
+    rows: list[QualityRow],
+    timing: list[TimingRow],
+    figures: list[Path],
+    out: Path,
+) -> str:
+    lines = [
+        "# Benchmarks",
+        "",
+        "Regenerated by `smc-pin bench --out docs` "
+        + ("(this is a `--quick` run)." if report["quick"] else "(full run)."),
+        f"Machine: {report['machine']}. Total time {report['elapsed_s']:.0f} s.",
+        "",
+        "## Quality",
+        "",
+        "Each controller on the same plant: an unknown payload (0, 1, 3 kg; on the paper arm "
+        "0.5 kg per benchmark kg at the tip of link 2) and, in the `friction` rows, viscous and "
+        "Coulomb joint friction (paper arm 3 N·m·s/rad and 2 N·m; arms 1 N·m·s/rad and 0.5 N·m). "
+        "Control at 1 kHz, plant RK4 at 10 kHz (the paper arm: 1e-4 s, the paper's step, in full "
+        "runs). RMS and max after the transient (joint: worst "
+        "joint; Cartesian: position), chattering = total variation of u per second summed over "
+        "joints, energy = ∫ abs(u·v) dt.",
+        "",
+        "| case | payload [kg] | friction | controller | RMS | max | peak abs(u) [N·m] "
+        "| chattering [N·m/s] | energy [J] |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r.case} | {r.payload_kg:g} | {'yes' if r.friction else 'no'} | {r.controller} | "
+            f"{_fmt(r.rms)} {r.unit} | {_fmt(r.max)} {r.unit} | {_fmt(r.peak_torque)} | "
+            f"{_fmt(r.chattering)} | {_fmt(r.energy)} |"
+        )
+    lines += ["", "Gains:", ""]
+    lines += [f"- **{name}**: {text}" for name, text in report["gains"].items()]
+    lines += [
+        "",
+        "## Timing",
+        "",
+        "Per call, in one process, interleaved rounds; ratio = median ÷ median of the three "
+        "`computeJointTorqueRegressor` calls Φ needs. Steps include input checks.",
+        "",
+        "| robot | nv | operation | median [µs] | p99 [µs] | ratio |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for t in timing:
+        lines.append(
+            f"| {t.robot} | {t.nv} | {t.operation} | {t.median_us:.1f} | {t.p99_us:.1f} "
+            f"| {t.ratio:.2f} |"
+        )
+    lines += [
+        "",
+        f"Simulator real-time factor (ur5, JointSMC.auto, 1 kHz control, RK4 at 10 kHz): "
+        f"{report['simulator_real_time_factor']:.2f}.",
+    ]
+    if report["paper_all_wall_s"] is not None:
+        lines.append(
+            f"`smc-pin paper --case all --no-html` wall time: {report['paper_all_wall_s']:.1f} s."
+        )
+    lines += ["", "## Figures", ""]
+    lines += [f"![{p.stem}]({p.relative_to(out).as_posix()})" for p in figures]
+    return "\n".join(lines) + "\n"

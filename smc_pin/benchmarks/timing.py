@@ -1,0 +1,211 @@
+"""Timing benchmark: the cost of a control step next to the Pinocchio primitives it needs.
+
+Everything is timed in the same process, in interleaved rounds, and reported as medians and
+99th percentiles; the headline numbers are ratios (step ÷ three `computeJointTorqueRegressor`
+calls), which are far less sensitive to a shared, noisy machine than absolute times.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from smc_pin.controllers import (
+    CartesianSMC,
+    ClassicSMC,
+    ComputedTorque,
+    JointController,
+    JointSMC,
+    SlotineLiAdaptive,
+    TaskComputedTorque,
+)
+from smc_pin.regressor import SlotineLiRegressor
+from smc_pin.robot import Robot, load_robot
+from smc_pin.simulation import simulate
+from smc_pin.trajectories import SinusoidTrajectory, frame_pose
+
+__all__ = [
+    "TimingRow",
+    "serial_chain",
+    "simulator_real_time_factor",
+    "time_robot",
+    "wall_time_paper",
+]
+
+
+@dataclass(frozen=True)
+class TimingRow:
+    """Per-call times of one operation on one robot.
+
+    Attributes:
+        robot: the robot.
+        nv: its number of joints.
+        operation: what was timed.
+        median_us: median time per call [µs].
+        p99_us: 99th percentile [µs].
+        ratio: median ÷ the median of three regressor calls on the same robot.
+    """
+
+    robot: str
+    nv: int
+    operation: str
+    median_us: float
+    p99_us: float
+    ratio: float
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-friendly fields."""
+        return asdict(self)
+
+
+def serial_chain(n: int, seed: int = 0) -> Robot:
+    """A synthetic serial arm of `n` revolute joints (axes cycling z, y, x), random inertias.
+
+    Links are 0.1–0.3 m long with masses 0.2–2 kg and small rotational inertias; seeded.
+    """
+    rng = np.random.default_rng(seed)
+    model = pin.Model()
+    parent = 0
+    axes = (pin.JointModelRZ, pin.JointModelRY, pin.JointModelRX)
+    for k in range(n):
+        placement = pin.SE3(np.eye(3), np.array([0.0, 0.0, rng.uniform(0.1, 0.3) if k else 0.0]))
+        joint = model.addJoint(parent, axes[k % 3](), placement, f"joint{k + 1}")
+        mass = rng.uniform(0.2, 2.0)
+        inertia = pin.Inertia(mass, np.array([0.0, 0.0, 0.1]), np.diag(rng.uniform(1e-3, 1e-2, 3)))
+        model.appendBodyToJoint(joint, inertia, pin.SE3.Identity())
+        parent = joint
+    model.addFrame(
+        pin.Frame(
+            "tool", parent, 0, pin.SE3(np.eye(3), np.array([0.0, 0.0, 0.1])), pin.FrameType.OP_FRAME
+        )
+    )
+    model.effortLimit = np.full(n, 1e3)
+    model.velocityLimit = np.full(n, 10.0)
+    model.lowerPositionLimit = np.full(n, -np.pi)
+    model.upperPositionLimit = np.full(n, np.pi)
+    return Robot(model=model, data=model.createData(), name=f"chain{n}")
+
+
+def _stepper(
+    ctrl: JointController, q: np.ndarray, v: np.ndarray, q_d: np.ndarray, a: np.ndarray
+) -> Callable[[], Any]:
+    return lambda: ctrl.step(q, v, q_d, v, a, 1e-3)
+
+
+def _time(
+    calls: dict[str, Callable[[], Any]], repeats: int, rounds: int = 5
+) -> dict[str, np.ndarray]:
+    """Per-call times [s] of each callable, measured in interleaved rounds."""
+    samples: dict[str, list[float]] = {name: [] for name in calls}
+    per_round = max(1, repeats // rounds)
+    clock = time.perf_counter
+    for fn in calls.values():
+        fn()  # warm up
+    for _ in range(rounds):
+        for name, fn in calls.items():
+            out = samples[name]
+            for _ in range(per_round):
+                t0 = clock()
+                fn()
+                out.append(clock() - t0)
+    return {name: np.asarray(v) for name, v in samples.items()}
+
+
+def time_robot(robot: Robot, repeats: int = 2000, controllers: bool = True) -> list[TimingRow]:
+    """Time the primitives and every controller's `step` on `robot` at a seeded random state."""
+    rng = np.random.default_rng(0)
+    model, data = robot.model, robot.model.createData()
+    q = robot.home()
+    v, a = rng.standard_normal((2, robot.nv))
+    zero = np.zeros(robot.nv)
+    calls: dict[str, Callable[[], Any]] = {
+        "3 x computeJointTorqueRegressor": lambda: (
+            pin.computeJointTorqueRegressor(model, data, q, v, zero),
+            pin.computeJointTorqueRegressor(model, data, q, v, zero),
+            pin.computeJointTorqueRegressor(model, data, q, zero, a),
+        ),
+        "rnea": lambda: pin.rnea(model, data, q, v, a),
+        "aba": lambda: pin.aba(model, data, q, v, a),
+    }
+    if controllers:
+        std, base = SlotineLiRegressor(robot), SlotineLiRegressor(robot, "base")
+        plain: dict[str, Any] = {
+            "Lambda": 5.0,
+            "Kd": 5.0,
+            "Gamma": 0.1,
+            "eta0": 0.1,
+            "boundary_layer": 0.05,
+        }
+        frame = robot.end_effector_frame
+        pose = frame_pose(robot, q, frame)
+        twist = np.zeros(6)
+        q_d = np.asarray(pin.integrate(model, q, 0.01 * v))
+        steppers: dict[str, JointController] = {
+            "JointSMC step (standard)": JointSMC(std, **plain),
+            "JointSMC step (base)": JointSMC(base, **plain),
+            "JointSMC.auto step": JointSMC.auto(base, 1e-3),
+            "ClassicSMC step": ClassicSMC(base, 5.0, 5.0, eta=0.1, boundary_layer=0.05),
+            "SlotineLiAdaptive step": SlotineLiAdaptive(base, 5.0, 5.0, 0.1),
+            "ComputedTorque step": ComputedTorque(robot, 100.0, 20.0),
+        }
+        for name, ctrl in steppers.items():
+            calls[name] = _stepper(ctrl, q, v, q_d, a)
+        cart = CartesianSMC.auto(base, frame, "pose", 1e-3)
+        calls["CartesianSMC.auto step (pose)"] = lambda: cart.step(q, v, pose, twist, twist, 1e-3)
+        tct = TaskComputedTorque(robot, frame, "pose", Kp=100.0, Kd=20.0)
+        calls["TaskComputedTorque step (pose)"] = lambda: tct.step(q, v, pose, twist, twist, 1e-3)
+    times = _time(calls, repeats)
+    reference = float(np.median(times["3 x computeJointTorqueRegressor"]))
+    return [
+        TimingRow(
+            robot.name,
+            robot.nv,
+            name,
+            1e6 * float(np.median(t)),
+            1e6 * float(np.percentile(t, 99)),
+            float(np.median(t)) / reference,
+        )
+        for name, t in times.items()
+    ]
+
+
+def simulator_real_time_factor(duration: float = 2.0) -> float:
+    """Simulated seconds per wall second: ur5, `JointSMC.auto` at 1 kHz, plant RK4 at 10 kHz."""
+    robot = load_robot("ur5", load_geometry=False)
+    ctrl = JointSMC.auto(robot, 1e-3)
+    q0 = robot.home()
+    start = time.perf_counter()
+    simulate(robot, ctrl, SinusoidTrajectory(q0, 0.4, 0.25), duration, progress=False)
+    return duration / (time.perf_counter() - start)
+
+
+def wall_time_paper() -> float:
+    """Wall time [s] of `smc-pin paper --case all --no-html` in a fresh process."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as out:
+        start = time.perf_counter()
+        subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "smc_pin",
+                "paper",
+                "--case",
+                "all",
+                "--quiet",
+                "--no-html",
+                "--out",
+                out,
+            ],
+            check=True,
+            capture_output=True,
+        )
+        return time.perf_counter() - start

@@ -1,0 +1,33 @@
+"""`smc-pin bench`: the quality and timing benchmarks (JSON, markdown table, figures)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from smc_pin.benchmarks import run_bench
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Register `bench`."""
+    parser = subparsers.add_parser(
+        "bench",
+        help="benchmark quality (vs baselines) and step timing; writes JSON and markdown",
+    )
+    parser.add_argument("--quick", action="store_true", help="a short smoke run (CI)")
+    parser.add_argument(
+        "--out", type=Path, default=Path("out/bench"), help="output folder (docs: the docs)"
+    )
+    parser.add_argument("--quiet", action="store_true", help="no progress messages")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run both benchmarks and print where the report went."""
+    log = (lambda _msg: None) if args.quiet else (lambda msg: print(msg, flush=True))
+    report = run_bench(args.out, quick=args.quick, log=log)
+    elapsed = report["elapsed_s"]
+    print(f"wrote {args.out / 'bench.json'} and {args.out / 'benchmarks.md'} in {elapsed:.0f} s")
+    return 0
