@@ -56,8 +56,8 @@ class CartesianSMC(SlidingModeController, TaskController):
         posture: the posture `(nq,)` held in the null space of redundant arms; default: the
             configuration at the first step after construction or `reset()`.
         posture_gain: k_n > 0 [1/s].
-        layer_bandwidth, layer_inertia, inertia_scaled, torque_limit, adaptive: as for
-            `JointSMC`.
+        layer_bandwidth, layer_inertia, inertia_scaled, torque_limit, adaptive, eta_max,
+            leakage: as for `JointSMC`.
 
     Raises:
         ConfigurationError: on an unknown mode, bad axes, bad gains.
@@ -87,6 +87,8 @@ class CartesianSMC(SlidingModeController, TaskController):
         inertia_scaled: bool = False,
         torque_limit: str | npt.ArrayLike | None = None,
         adaptive: bool = True,
+        eta_max: npt.ArrayLike | None = None,
+        leakage: float = 0.0,
     ) -> None:
         super().__init__(
             regressor,
@@ -101,6 +103,8 @@ class CartesianSMC(SlidingModeController, TaskController):
             inertia_scaled=inertia_scaled,
             torque_limit=torque_limit,
             adaptive=adaptive,
+            eta_max=eta_max,
+            leakage=leakage,
         )
         self.task = TaskSpace(
             self.robot,

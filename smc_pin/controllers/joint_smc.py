@@ -50,6 +50,8 @@ class JointSMC(SlidingModeController, JointController):
         torque_limit: None, `"urdf"` (the URDF effort limits) or `(nv,)` [N·m]: torques are
             scaled down as a whole to fit and the adaptation frozen meanwhile (anti-windup).
         adaptive: False freezes η̂ and σ̂ (classic SMC with fixed bounds, `ClassicSMC`).
+        eta_max: beyond the paper: an upper bound on each η̂_i (None: none).
+        leakage: beyond the paper: σ-modification rate [1/s] (0: none); docs/safety.md.
 
     Raises:
         ConfigurationError: if Λ or K_d is not positive definite (the message says which), or
@@ -71,6 +73,8 @@ class JointSMC(SlidingModeController, JointController):
         inertia_scaled: bool = False,
         torque_limit: str | npt.ArrayLike | None = None,
         adaptive: bool = True,
+        eta_max: npt.ArrayLike | None = None,
+        leakage: float = 0.0,
     ) -> None:
         super().__init__(
             regressor,
@@ -85,6 +89,8 @@ class JointSMC(SlidingModeController, JointController):
             inertia_scaled=inertia_scaled,
             torque_limit=torque_limit,
             adaptive=adaptive,
+            eta_max=eta_max,
+            leakage=leakage,
         )
         self._ref = JointReference(self.robot, Lambda)
         self._v_r, self._a_r = self._ref.v_r, self._ref.a_r  # the law reads them in place

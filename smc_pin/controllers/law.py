@@ -90,6 +90,11 @@ class BoundEstimationLaw:
             (anti-windup). None: no limit.
         adaptive: False for classic sliding mode control with fixed bounds `eta0` (no
             adaptation of η̂ or σ̂; `Gamma` is then unused).
+        eta_max: beyond the paper: an upper bound `(m,)` or scalar on each η̂_i (projection);
+            None: unbounded, as in the paper.
+        leakage: beyond the paper: σ-modification `η̂̇ = Γ abs(y) − leakage (η̂ − η̂(0))`
+            [1/s]; with noise the estimates then stay bounded (ultimate boundedness replaces
+            the asymptotic result of Theorem 1). 0: the paper's law.
 
     Raises:
         ConfigurationError: on a gain of the wrong shape, a non-positive rate or thickness, or
@@ -111,9 +116,15 @@ class BoundEstimationLaw:
         inertia_scaled: bool = False,
         torque_limit: npt.ArrayLike | None = None,
         adaptive: bool = True,
+        eta_max: npt.ArrayLike | None = None,
+        leakage: float = 0.0,
     ) -> None:
         n, m = n_joints, n_params
         self.adaptive = bool(adaptive)
+        self.eta_max = None if eta_max is None else as_positive_vector(eta_max, m, "eta_max")
+        if not np.isfinite(leakage) or leakage < 0:
+            raise ConfigurationError(f"leakage must be finite and >= 0 [1/s], got {leakage!r}")
+        self.leakage = float(leakage)
         self.torque_limit = (
             None if torque_limit is None else as_positive_vector(torque_limit, n, "torque_limit")
         )
@@ -282,8 +293,14 @@ class BoundEstimationLaw:
             np.dot(s_fb, Phi, out=self._rate)
             np.abs(self._rate, out=self._rate)
         self._rate *= self.Gamma
+        if self.leakage:
+            self._rate -= self.leakage * (self.eta - self.eta0)
         self._rate *= dt
         self.eta += self._rate
+        if self.eta_max is not None:
+            np.minimum(self.eta, self.eta_max, out=self.eta)
+        if self.leakage:
+            np.maximum(self.eta, 0.0, out=self.eta)
         if self.robust is not None:
             norm = float(np.linalg.norm(s_fb))
             self.sigma[0] += dt * self.robust.zeta0 * norm * norm

@@ -106,6 +106,8 @@ class SlidingModeController(Controller):
         torque_limit: None, `"urdf"` (the URDF effort limits) or `(nv,)` [N·m]: a torque beyond
             a limit is scaled down as a whole and the adaptation frozen (anti-windup).
         adaptive: False freezes η̂ and σ̂ at their initial values (classic SMC, fixed bounds).
+        eta_max: an upper bound on each η̂_i, or None (the paper: none); see docs/safety.md.
+        leakage: σ-modification rate [1/s] pulling η̂ back to η̂(0) (0: the paper's law).
 
     Raises:
         ConfigurationError: on a gain of the wrong shape, or a K_d that is not positive
@@ -126,6 +128,8 @@ class SlidingModeController(Controller):
         inertia_scaled: bool = False,
         torque_limit: str | npt.ArrayLike | None = None,
         adaptive: bool = True,
+        eta_max: npt.ArrayLike | None = None,
+        leakage: float = 0.0,
     ) -> None:
         if not isinstance(regressor, Regressor):
             raise ConfigurationError(
@@ -148,6 +152,8 @@ class SlidingModeController(Controller):
             inertia_scaled=inertia_scaled,
             torque_limit=resolve_torque_limit(regressor.robot, torque_limit),
             adaptive=adaptive,
+            eta_max=eta_max,
+            leakage=leakage,
         )
         self._model = self.robot.model
         self._inertia = ModelInertia(self.robot) if inertia_scaled else None

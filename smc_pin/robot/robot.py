@@ -399,7 +399,7 @@ def load_robot(
             raise RobotLoadError("locked_joints must be a list of names or a mapping, not a string")
         locked.update({str(k): None for k in locked_joints})  # type: ignore[misc]
     dirs = tuple(Path(d) for d in package_dirs) + default_dirs
-    check_urdf(path)
+    check_urdf(path, locked=locked)
     try:
         model = pin.buildModelFromUrdf(str(path))
     except (RuntimeError, ValueError) as exc:

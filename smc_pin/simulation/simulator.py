@@ -8,6 +8,7 @@ hold) over the plant steps in between; the default plant step is a tenth of the 
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -133,6 +134,9 @@ def simulate(
             period, or an unknown integrator.
         SimulationError: the state diverged (NaN or a speed above `max_velocity`); the message
             gives the time and the joint.
+
+    Warns:
+        UserWarning: once per joint, when the plant leaves that joint's position limits.
     """
     if plant.nq != controller.nq or plant.nv != controller.nv:
         raise ConfigurationError(
@@ -182,6 +186,7 @@ def simulate(
     if not joint_space:
         for key in ("q_d", "v_d", "q_error"):
             rec[key].fill(np.nan)
+    limits = _PositionLimits(plant)
     bar = tqdm(
         total=n_steps, desc="simulating", unit="step", delay=2.0, disable=not progress, leave=False
     )
@@ -208,12 +213,37 @@ def simulate(
             for j in range(n_sub):
                 q, v = advance(t + j * h, q, v, u, h)
             _check_divergence(plant, t + dt, q, v, max_velocity)
+            limits.check(t + dt, q)
             bar.update(1)
     finally:
         bar.close()
     return SimulationResult(
         control_dt=dt, plant_dt=h, info=dict(info or {}, integrator=integrator), **rec
     )
+
+
+class _PositionLimits:
+    """Warns once per joint when the plant leaves a joint's position limits."""
+
+    def __init__(self, robot: Robot) -> None:
+        model = robot.model
+        self._joints = []
+        for jid in range(1, model.njoints):
+            joint = model.joints[jid]
+            lo, hi = model.lowerPositionLimit[joint.idx_q], model.upperPositionLimit[joint.idx_q]
+            if joint.nq == 1 and np.isfinite(lo) and np.isfinite(hi) and lo < hi:
+                self._joints.append((str(model.names[jid]), joint.idx_q, float(lo), float(hi)))
+        self._warned: set[str] = set()
+
+    def check(self, t: float, q: np.ndarray) -> None:
+        for name, iq, lo, hi in self._joints:
+            if name not in self._warned and not lo <= q[iq] <= hi:
+                self._warned.add(name)
+                warnings.warn(
+                    f"joint {name!r} left its position limits [{lo:.4g}, {hi:.4g}] at "
+                    f"t = {t:.4f} s (q = {q[iq]:.4g}); warned once per joint",
+                    stacklevel=3,
+                )
 
 
 def _check_divergence(robot: Robot, t: float, q: np.ndarray, v: np.ndarray, limit: float) -> None:

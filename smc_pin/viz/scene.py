@@ -106,8 +106,9 @@ class RobotScene:
         self.robot = robot
         self.viewer = viewer
         self.root = root
-        has_meshes = robot.visual_model is not None and robot.visual_model.ngeoms > 0
-        visual = robot.visual_model if has_meshes else primitive_geometry(robot)
+        meshes = robot.visual_model
+        has_meshes = meshes is not None and meshes.ngeoms > 0
+        visual: pin.GeometryModel = meshes if has_meshes else primitive_geometry(robot)
         self.uses_primitives = not has_meshes
         self._actual = MeshcatVisualizer(robot.model, None, visual)
         self._actual.initViewer(viewer=viewer, loadModel=False)
