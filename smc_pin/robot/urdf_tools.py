@@ -160,13 +160,14 @@ def _link_problems(link: yourdfpy.Link) -> list[str]:
     else:
         mat = np.asarray(inertia, dtype=float)
         scale = max(1.0, float(np.max(np.abs(mat))))
-        eig = np.linalg.eigvalsh(0.5 * (mat + mat.T))
-        if float(np.max(np.abs(mat))) > MAX_MASS * MAX_LENGTH:
+        if scale > MAX_MASS * MAX_LENGTH:  # before eigvalsh, which overflows on huge values
             out.append(f"link {name!r} has an inertia above {MAX_MASS * MAX_LENGTH:g} kg·m²")
-        elif eig.min() < -1e-9 * scale:
-            out.append(f"link {name!r} has an inertia that is not positive semi-definite")
-        elif eig.sum() > 0 and 2.0 * eig.max() > eig.sum() * (1 + 1e-6) + 1e-12:
-            out.append(f"link {name!r} violates the triangle inequality of principal inertias")
+        else:
+            eig = np.linalg.eigvalsh(0.5 * (mat + mat.T))
+            if eig.min() < -1e-9 * scale:
+                out.append(f"link {name!r} has an inertia that is not positive semi-definite")
+            elif eig.sum() > 0 and 2.0 * eig.max() > eig.sum() * (1 + 1e-6) + 1e-12:
+                out.append(f"link {name!r} violates the triangle inequality of principal inertias")
     origin = np.eye(4) if inertial.origin is None else inertial.origin
     if not _finite(origin) or float(np.max(np.abs(np.asarray(origin)[:3, 3]))) > MAX_LENGTH:
         out.append(f"link {name!r} has its centre of mass farther than {MAX_LENGTH:g} m or NaN")
