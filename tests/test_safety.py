@@ -18,7 +18,6 @@ from hypothesis import strategies as st
 from smc_pin import (
     InputError,
     JointSMC,
-    MeasurementNoise,
     RobotLoadError,
     SinusoidTrajectory,
     SlotineLiRegressor,
@@ -26,6 +25,7 @@ from smc_pin import (
     load_robot,
     simulate,
 )
+from smc_pin.benchmarks.safety import eta_long_run
 from smc_pin.controllers import ComputedTorque
 
 from .conftest import cached_robot
@@ -292,54 +292,26 @@ def test_computed_torque_limit_scales_the_whole_vector():
     np.testing.assert_allclose(tau / np.linalg.norm(tau), free / np.linalg.norm(free), atol=1e-12)
 
 
-def _noisy_eta(leakage: float, v_std: float, duration: float = 20.0) -> np.ndarray:
-    """Σ η̂ over a noisy run of the paper arm with a boundary layer φ = 0.05 rad/s."""
-    robot = cached_robot("su_leung_2link")
-    ctrl = JointSMC(
-        SlotineLiRegressor(robot, "base"),
-        4.0,
-        8.0,
-        0.5,
-        0.1,
-        boundary_layer=0.05,
-        nominal="urdf",
-        leakage=leakage,
-    )
-    q0 = robot.configuration([-1.2, 0.9])
-    result = simulate(
-        robot.with_payload(0.3, (0.8, 0, 0), joint="joint2"),
-        ctrl,
-        SinusoidTrajectory(q0, 0.3, 0.5, model=robot.model),
-        duration,
-        control_dt=1e-3,
-        plant_dt=1e-3,
-        integrator="semi_implicit_euler",
-        noise=MeasurementNoise(q_std=1e-4, v_std=v_std),
-        progress=False,
-        seed=3,
-    )
-    assert np.all(np.isfinite(result.eta))
-    return result.eta.sum(axis=1)
-
-
-def _quarters(total: np.ndarray) -> list[float]:
-    n = len(total)
-    return [float(total[n * k // 4 - 1]) for k in (1, 2, 3, 4)]
+def _quarters(v_std: float, leakage: float = 0.0) -> list[float]:
+    """Σ η̂ at the quarters of a 20 s noisy run of the paper arm (φ = 0.05 rad/s)."""
+    run = eta_long_run(20_000, v_std=v_std, leakage=leakage, progress=False)
+    assert np.all(np.isfinite(run.eta_sum_quarters))
+    return run.eta_sum_quarters
 
 
 def test_eta_stops_when_noise_stays_inside_the_layer():
     # σ_v = 0.005 rad/s, ten times thinner than the layer: η̂ stops for good (Remark 1)
-    quarters = _quarters(_noisy_eta(0.0, 0.005))
+    quarters = _quarters(0.005)
     assert quarters[-1] - quarters[0] <= 1e-9 * quarters[-1]
 
 
 def test_eta_drifts_with_noise_as_thick_as_the_layer_unless_leakage_or_cap():
     # σ_v = φ: the paper's law keeps adapting on noise, linearly in time (documented) ...
-    plain = _quarters(_noisy_eta(0.0, 0.05))
+    plain = _quarters(0.05)
     steps = np.diff(plain)
     assert np.all(steps > 0) and steps[-1] > 0.5 * steps[0]
     # ... leakage keeps the estimates bounded: the last half moves by a few percent at most
-    leaky = _quarters(_noisy_eta(0.5, 0.05))
+    leaky = _quarters(0.05, leakage=0.5)
     assert max(leaky) < plain[-1]
     assert abs(leaky[-1] - leaky[1]) <= 0.1 * leaky[-1]
 

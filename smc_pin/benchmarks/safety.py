@@ -39,7 +39,9 @@ class EtaRun:
         return asdict(self)
 
 
-def eta_long_run(steps: int = 1_000_000, v_std: float = 0.005, leakage: float = 0.0) -> EtaRun:
+def eta_long_run(
+    steps: int = 1_000_000, v_std: float = 0.005, leakage: float = 0.0, progress: bool = True
+) -> EtaRun:
     """The paper arm (base basis, nominal, φ = 0.05) tracking sinusoids for `steps` steps.
 
     Control and plant at 1 kHz (semi-implicit Euler), noise on q (1e-4 rad) and v, a 0.3 kg
@@ -66,7 +68,7 @@ def eta_long_run(steps: int = 1_000_000, v_std: float = 0.005, leakage: float = 
         plant_dt=1e-3,
         integrator="semi_implicit_euler",
         noise=MeasurementNoise(q_std=1e-4, v_std=v_std),
-        progress=True,
+        progress=progress,
         seed=3,
     )
     total = result.eta.sum(axis=1)
