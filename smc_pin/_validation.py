@@ -14,12 +14,26 @@ from smc_pin.errors import ConfigurationError, InputError
 __all__ = ["as_gain_matrix", "as_positive_vector", "as_vector", "check_dt"]
 
 
+_ZEROS: dict[int, np.ndarray] = {}
+
+
 def as_vector(x: npt.ArrayLike, n: int, name: str) -> np.ndarray:
     """Return `x` as a finite float vector of shape `(n,)`.
+
+    A float64 array of the right shape is returned as it is (no copy): this runs several
+    times per control step. Finiteness is checked with one dot product with zeros, which is
+    NaN exactly when an entry is NaN or infinite.
 
     Raises:
         InputError: if `x` does not have shape `(n,)` or holds NaN or Inf.
     """
+    if type(x) is np.ndarray and x.dtype == np.float64 and x.shape == (n,):
+        zeros = _ZEROS.get(n)
+        if zeros is None:
+            zeros = _ZEROS.setdefault(n, np.zeros(n))
+        if x.dot(zeros) == 0.0:
+            return x
+        raise InputError(f"{name} must be finite, got {x}")
     try:
         arr = np.asarray(x, dtype=float)
     except (TypeError, ValueError) as exc:

@@ -26,9 +26,12 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
+import scipy.linalg
 
 from smc_pin._validation import as_gain_matrix, as_positive_vector
 from smc_pin.errors import ConfigurationError
+
+_potrf, _trtri = scipy.linalg.lapack.dpotrf, scipy.linalg.lapack.dtrtri
 
 __all__ = ["BoundEstimationLaw", "RobustGains", "sat"]
 
@@ -132,6 +135,8 @@ class BoundEstimationLaw:
         self.Kd = as_gain_matrix(Kd, n, "Kd")
         self.inertia_scaled = bool(inertia_scaled)
         self.Kd_relative = self.Kd.copy()
+        diag = float(self.Kd[0, 0])
+        self._kd_scalar = diag if np.array_equal(self.Kd, diag * np.eye(n)) else None
         self.Gamma = as_positive_vector(Gamma, m, "Gamma")
         self.eta0 = as_positive_vector(eta0, m, "eta0", allow_zero=True)
         self.boundary_layer = (
@@ -195,15 +200,24 @@ class BoundEstimationLaw:
         """Take the model's inertia `M` `(nv, nv)` [kg·m²] at the current configuration.
 
         With `inertia_scaled`, `K_d = L K_rel Lᵀ` (`M = L Lᵀ`, `K_rel` the `Kd` given, per unit
-        inertia [1/s]): the same bandwidth on every joint whatever its inertia. The layer
-        bandwidth (`layer_bandwidth`) is measured against the same `M`.
+        inertia [1/s]; `k M` when `K_rel = k I`): the same bandwidth on every joint whatever
+        its inertia. The layer bandwidth (`layer_bandwidth`) is measured against the same `M`.
+
+        Raises:
+            ConfigurationError: if `M` is not positive definite.
         """
-        chol = np.linalg.cholesky(M)
-        if gains and self.inertia_scaled:
+        if gains and self.inertia_scaled and self._kd_scalar is not None:
+            np.multiply(M, self._kd_scalar, out=self.Kd)
+            if self.layer_bandwidth is None:
+                return
+        chol, info = _potrf(M, lower=1, clean=1)
+        if info != 0:
+            raise ConfigurationError("the inertia matrix is not positive definite")
+        if gains and self.inertia_scaled and self._kd_scalar is None:
             np.dot(chol, self.Kd_relative, out=self.Kd)
             self.Kd[:] = self.Kd @ chol.T
         if self.layer_bandwidth is not None:
-            self._l_inv = np.linalg.inv(chol)
+            self._l_inv, info = _trtri(chol, lower=1)
 
     def _widen_layer(self, Phi: np.ndarray) -> None:
         """Widen ε so that the switching term's gain in s stays within the rate's bandwidth.

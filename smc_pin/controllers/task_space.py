@@ -118,7 +118,9 @@ class TaskSpace:
         self.max_damping = float(max_damping)
         self.posture_gain = float(posture_gain)
         self.redundant = robot.nv > self.dim
-        self._posture_given = None if posture is None else as_vector(posture, robot.nq, "posture")
+        self._posture_given = (
+            None if posture is None else np.array(as_vector(posture, robot.nq, "posture"))
+        )
         self.posture: np.ndarray | None = None
         self._model = robot.model
         self._data = robot.model.createData()
