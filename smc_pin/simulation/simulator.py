@@ -46,6 +46,11 @@ class _Plant:
         self.disturbance = disturbance
         self.nv = robot.nv
         self._tau = np.empty(robot.nv)
+        # revolute and prismatic joints (nq = nv = 1 each): q ⊕ dq = q + dq exactly
+        self.vector_space = all(
+            robot.model.joints[j].nq == 1 and robot.model.joints[j].nv == 1
+            for j in range(1, robot.model.njoints)
+        )
 
     def acceleration(self, t: float, q: np.ndarray, v: np.ndarray, u: np.ndarray) -> np.ndarray:
         """q̈ `(nv,)` [rad/s²] under torque `u`, less friction and disturbance (eq. 15)."""
@@ -57,28 +62,33 @@ class _Plant:
             tau -= np.asarray(self.disturbance(t), dtype=float)
         return np.array(pin.aba(self.model, self.data, q, v, tau))
 
+    def integrate(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        """`q ⊕ dq`: `pin.integrate`, or a plain sum when every joint is a vector space."""
+        if self.vector_space:
+            return np.asarray(q + dq)
+        return np.asarray(pin.integrate(self.model, q, dq))
+
     def rk4(
         self, t: float, q: np.ndarray, v: np.ndarray, u: np.ndarray, h: float
     ) -> tuple[np.ndarray, np.ndarray]:
         """One RK4 step of `h` [s] on (q, v), `q` through `pin.integrate`."""
-        model = self.model
         a1 = self.acceleration(t, q, v, u)
         v2 = v + 0.5 * h * a1
-        a2 = self.acceleration(t + 0.5 * h, pin.integrate(model, q, 0.5 * h * v), v2, u)
+        a2 = self.acceleration(t + 0.5 * h, self.integrate(q, 0.5 * h * v), v2, u)
         v3 = v + 0.5 * h * a2
-        a3 = self.acceleration(t + 0.5 * h, pin.integrate(model, q, 0.5 * h * v2), v3, u)
+        a3 = self.acceleration(t + 0.5 * h, self.integrate(q, 0.5 * h * v2), v3, u)
         v4 = v + h * a3
-        a4 = self.acceleration(t + h, pin.integrate(model, q, h * v3), v4, u)
-        q_next = pin.integrate(model, q, (h / 6.0) * (v + 2.0 * v2 + 2.0 * v3 + v4))
+        a4 = self.acceleration(t + h, self.integrate(q, h * v3), v4, u)
+        q_next = self.integrate(q, (h / 6.0) * (v + 2.0 * v2 + 2.0 * v3 + v4))
         v_next = v + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-        return np.asarray(q_next), v_next
+        return q_next, v_next
 
     def semi_implicit_euler(
         self, t: float, q: np.ndarray, v: np.ndarray, u: np.ndarray, h: float
     ) -> tuple[np.ndarray, np.ndarray]:
         """One semi-implicit Euler step: `v += h q̈`, then `q ← q ⊕ h v`."""
         v_next = v + h * self.acceleration(t, q, v, u)
-        return np.asarray(pin.integrate(self.model, q, h * v_next)), v_next
+        return self.integrate(q, h * v_next), v_next
 
 
 def simulate(
@@ -248,17 +258,18 @@ class _PositionLimits:
 
 def _check_divergence(robot: Robot, t: float, q: np.ndarray, v: np.ndarray, limit: float) -> None:
     """Raise `SimulationError` naming the time and joint if the state is not finite or too fast."""
+    fastest = float(np.max(np.abs(v)))
+    if fastest < limit and q.dot(np.zeros_like(q)) == 0.0:  # NaN fails both comparisons
+        return
     bad = ~np.isfinite(v) | (np.abs(v) > limit)
-    if np.any(bad) or not np.all(np.isfinite(q)):
-        joint = int(np.flatnonzero(bad)[0]) if np.any(bad) else 0
-        model = robot.model
-        jid = next(
-            j
-            for j in range(1, model.njoints)
-            if model.joints[j].idx_v <= joint < model.joints[j].idx_v + model.joints[j].nv
-        )
-        name = str(model.names[jid])
-        raise SimulationError(
-            f"simulation diverged at t = {t:.4f} s on joint {name!r} (velocity index {joint}): "
-            f"|v| = {abs(v[joint]):.3g} rad/s exceeds {limit:g} or is not finite"
-        )
+    joint = int(np.flatnonzero(bad)[0]) if np.any(bad) else 0
+    model = robot.model
+    jid = next(
+        j
+        for j in range(1, model.njoints)
+        if model.joints[j].idx_v <= joint < model.joints[j].idx_v + model.joints[j].nv
+    )
+    raise SimulationError(
+        f"simulation diverged at t = {t:.4f} s on joint {str(model.names[jid])!r} (velocity "
+        f"index {joint}): |v| = {abs(v[joint]):.3g} rad/s exceeds {limit:g} or is not finite"
+    )
