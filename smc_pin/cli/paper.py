@@ -59,9 +59,12 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     parser.set_defaults(func=run)
 
 
-def _run_one(args: tuple[str, str, float]) -> tuple[str, SimulationResult]:
-    name, regressor, duration = args
-    return name, run_paper_case(name, regressor, duration=duration)
+def _run_one(args: tuple[str, str, float, Path]) -> tuple[str, SimulationResult, list[Path]]:
+    """Simulate one case, save its `.npz` and draw its figures (in a worker process)."""
+    name, regressor, duration, out = args
+    result = run_paper_case(name, regressor, duration=duration)
+    result.save(out / f"{name}.npz")
+    return name, result, paper_figures({name: result}, out)
 
 
 def format_table(metrics: dict[str, dict[str, Any]]) -> str:
@@ -89,29 +92,31 @@ def run(args: argparse.Namespace) -> int:
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
-    work = [(name, args.regressor, float(args.duration)) for name in names]
+    work = [(name, args.regressor, float(args.duration), out) for name in names]
     results: dict[str, SimulationResult] = {}
+    figures: list[Path] = []
     bar = tqdm(total=len(work), desc="paper cases", unit="case", disable=args.quiet)
     jobs = max(1, min(int(args.jobs), len(work)))
     try:
         if jobs == 1:
             for item in work:
-                name, result = _run_one(item)
-                results[name] = result
+                name, result, drawn = _run_one(item)
+                results[name], figures = result, figures + drawn
                 bar.update(1)
         else:
             with ProcessPoolExecutor(max_workers=jobs) as pool:
-                for name, result in pool.map(_run_one, work):
-                    results[name] = result
+                for name, result, drawn in pool.map(_run_one, work):
+                    results[name], figures = result, figures + drawn
                     bar.update(1)
     finally:
         bar.close()
     t_after = min(5.0, 0.5 * float(args.duration))  # shorter runs (CI) use their second half
     metrics = {name: paper_metrics(results[name], t_after) for name in names}
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
-    for name, result in results.items():
-        result.save(out / f"{name}.npz")
-    figures = paper_figures(results, out)
+    pair: dict[str, SimulationResult] = {
+        k: results[k] for k in ("robust", "plain_friction") if k in results
+    }
+    figures += paper_figures(pair, out)  # the robust-vs-plain comparison needs both runs
     shown = "nominal" if "nominal" in results else names[0]
     html = show_run(args, load_robot("su_leung_2link"), results[shown], out / "paper.html")
     print(format_table(metrics))

@@ -57,12 +57,12 @@ class SimulationResult:
         return float(self.t[-1] - self.t[0]) if len(self.t) > 1 else 0.0
 
     def save(self, path: str | Path) -> Path:
-        """Write every field to a compressed `.npz` file; `info` is stored as JSON text."""
+        """Write every field to an `.npz` file (uncompressed: fast); `info` is stored as JSON."""
         import json
 
         arrays = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "info"}
         out = Path(path)
-        np.savez_compressed(out, info=np.array(json.dumps(self.info)), **arrays)
+        np.savez(out, info=np.array(json.dumps(self.info)), **arrays)
         return out if out.suffix == ".npz" else out.with_name(out.name + ".npz")
 
     @classmethod
