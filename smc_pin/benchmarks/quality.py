@@ -260,7 +260,7 @@ def _run(
             ctrl,
             reference,
             case.duration,
-            control_dt=1e-3,
+            control_dt=case.dt,
             q0=q0,
             friction=friction,
             progress=False,
