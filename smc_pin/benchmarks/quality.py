@@ -4,8 +4,8 @@ The claim of the paper to check: the SMC with bound estimation tracks as well as
 without knowing the parameters or their bounds, and with a smaller control than a classic SMC
 with fixed conservative bounds. Every case runs every controller on the same plant; the gains of
 each controller are stated in `CONTROLLER_GAINS` (and in the report). The paper arm runs at the
-paper's step, 1e-4 s (its gains are continuous-time gains; `--quick` uses 1e-3 s), the arms at
-1 kHz with the plant at 10 kHz.
+paper's step, 1e-4 s for control and integration (its gains are continuous-time gains;
+`--quick` uses 1e-3 s), the arms at 1 kHz with the plant at 10 kHz.
 """
 
 from __future__ import annotations
@@ -105,6 +105,7 @@ class _Case:
     duration: float
     t_after: float
     dt: float = 1e-3
+    plant_dt: float | None = None
 
 
 def quality_cases(quick: bool) -> list[_Case]:
@@ -115,7 +116,7 @@ def quality_cases(quick: bool) -> list[_Case]:
             _Case("ur5, joint sinusoids", "ur5", False, 2.0, 1.0),
         ]
     return [
-        _Case("su_leung_2link, paper trajectory", "su_leung_2link", False, 10.0, 5.0, 1e-4),
+        _Case("su_leung_2link, paper trajectory", "su_leung_2link", False, 10.0, 5.0, 1e-4, 1e-4),
         _Case("ur5, joint sinusoids", "ur5", False, 6.0, 3.0),
         _Case("panda, joint sinusoids", "panda", False, 6.0, 3.0),
         _Case("ur5, Cartesian circle (pose)", "ur5", True, 5.0, 2.0),
@@ -261,6 +262,7 @@ def _run(
             reference,
             case.duration,
             control_dt=case.dt,
+            plant_dt=case.plant_dt,
             q0=q0,
             friction=friction,
             progress=False,
