@@ -42,8 +42,10 @@ class _Plant:
     ) -> None:
         self.model = robot.model
         self.data = robot.model.createData()
-        self.friction = friction
         self.disturbance = disturbance
+        self._viscous = self._coulomb = None
+        if friction is not None:  # resolved once: acceleration runs four times per RK4 step
+            self._viscous, self._coulomb = friction.coefficients(robot.nv)
         self.nv = robot.nv
         self._tau = np.empty(robot.nv)
         # revolute and prismatic joints (nq = nv = 1 each): q ⊕ dq = q + dq exactly
@@ -56,8 +58,8 @@ class _Plant:
         """q̈ `(nv,)` [rad/s²] under torque `u`, less friction and disturbance (eq. 15)."""
         tau = self._tau
         tau[:] = u
-        if self.friction is not None:
-            tau -= self.friction.torque(v)
+        if self._viscous is not None and self._coulomb is not None:
+            tau -= self._viscous * v + self._coulomb * np.sign(v)
         if self.disturbance is not None:
             tau -= np.asarray(self.disturbance(t), dtype=float)
         return np.array(pin.aba(self.model, self.data, q, v, tau))

@@ -36,11 +36,20 @@ class Friction:
     viscous: float | npt.ArrayLike = 0.0
     coulomb: float | npt.ArrayLike = 0.0
 
+    def coefficients(self, nv: int) -> tuple[np.ndarray, np.ndarray]:
+        """`(F_v, F_c)`, each `(nv,)`, checked finite and >= 0.
+
+        Raises:
+            ConfigurationError: on a negative, non-finite or wrongly shaped coefficient.
+        """
+        return (
+            _per_joint(self.viscous, nv, "viscous friction"),
+            _per_joint(self.coulomb, nv, "Coulomb friction"),
+        )
+
     def torque(self, v: np.ndarray) -> np.ndarray:
         """Friction torque `(nv,)` [N·m] at joint velocity `v` `(nv,)` [rad/s]."""
-        nv = v.shape[0]
-        viscous = _per_joint(self.viscous, nv, "viscous friction")
-        coulomb = _per_joint(self.coulomb, nv, "Coulomb friction")
+        viscous, coulomb = self.coefficients(v.shape[0])
         return np.asarray(viscous * v + coulomb * np.sign(v))
 
 
