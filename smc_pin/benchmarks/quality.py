@@ -23,10 +23,11 @@ from smc_pin.controllers import (
     ComputedTorque,
     Controller,
     JointSMC,
+    ModelInertia,
     SlotineLiAdaptive,
     TaskComputedTorque,
 )
-from smc_pin.controllers.gains import auto_joint_gains
+from smc_pin.controllers.gains import auto_joint_gains, parameter_scales
 from smc_pin.regressor import PaperRegressor, SlotineLiRegressor
 from smc_pin.robot import Robot, load_robot
 from smc_pin.simulation import Friction, SimulationResult, simulate
@@ -159,9 +160,7 @@ def _arm_controllers(robot: Robot, q_home: np.ndarray, cartesian: bool) -> dict[
     gains = auto_joint_gains(reg, 1e-3, q_ref=q_home)
     gains.pop("Gamma")
     gains.pop("eta0")
-    from smc_pin.controllers import ModelInertia
-
-    scale = np.maximum(np.abs(alpha0), 1e-3 * float(np.max(np.abs(alpha0))))
+    scale = parameter_scales(alpha0)
     return {
         "SMC bound estimation": JointSMC.auto(reg, 1e-3, q_ref=q_home),
         "classic SMC": ClassicSMC(reg, eta=eta, **gains),

@@ -11,7 +11,7 @@ import pinocchio as pin
 from smc_pin._validation import as_vector
 from smc_pin.regressor import Regressor
 
-__all__ = ["auto_joint_gains", "regressor_column_scales"]
+__all__ = ["auto_joint_gains", "parameter_scales", "regressor_column_scales"]
 
 
 def regressor_column_scales(
@@ -41,6 +41,12 @@ def regressor_column_scales(
     return np.sqrt(acc / (n_samples * robot.nv))
 
 
+def parameter_scales(alpha0: npt.ArrayLike) -> np.ndarray:
+    """Per-parameter scales `a_i = max(abs(α₀_i), 1e-3 max abs(α₀))` `(m,)` (units of α_i)."""
+    magnitude = np.abs(np.asarray(alpha0, dtype=float))
+    return np.asarray(np.maximum(magnitude, 1e-3 * float(np.max(magnitude))))
+
+
 def auto_joint_gains(
     regressor: Regressor,
     control_dt: float,
@@ -64,7 +70,7 @@ def auto_joint_gains(
     dt = float(control_dt)
     robot = regressor.robot
     alpha0 = regressor.parameters()
-    scale = np.maximum(np.abs(alpha0), 1e-3 * float(np.max(np.abs(alpha0))))
+    scale = parameter_scales(alpha0)
     cols = np.maximum(regressor_column_scales(regressor, q_ref), 1e-9)
     phi = 0.02
     effort = robot.effort_limit

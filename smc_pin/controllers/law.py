@@ -168,7 +168,6 @@ class BoundEstimationLaw:
             self._w_scaled = np.empty((n, m))
             self._g_norm = np.empty((n, n))
             self._gain = np.empty(m)
-        self._l_inv = None
         if layer_inertia is not None:
             self.set_inertia(as_gain_matrix(layer_inertia, n, "layer_inertia"), gains=False)
         # state
