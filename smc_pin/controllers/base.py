@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from smc_pin.controllers.task_space import TaskSpace
 from smc_pin.robot import Robot
 
 __all__ = ["Controller", "JointController", "TaskController"]
@@ -99,18 +100,37 @@ class JointController(Controller):
 class TaskController(Controller):
     """A controller tracking a frame in task space: `step(q, v, x_d, ẋ_d, ẍ_d, dt)`.
 
+    Its `task` (a `TaskSpace`) holds the frame, the task dimension and the kinematics; the
+    frame queries below delegate to it.
+
     Attributes:
-        frame: the controlled frame's name.
-        task_dim: k, the dimension of the task error.
+        task: the controlled frame's task (position, chosen axes or pose).
     """
 
-    frame: str
-    task_dim: int
+    task: TaskSpace
 
-    @abc.abstractmethod
+    @property
+    def frame(self) -> str:
+        """The controlled frame's name."""
+        return self.task.frame
+
+    @property
+    def task_dim(self) -> int:
+        """k, the dimension of the task error."""
+        return self.task.dim
+
+    @property
+    def task_error(self) -> np.ndarray:
+        """Task error x̃ `(k,)` of the last step: `p − p_d` [m] (and `log3(R R_dᵀ)` [rad])."""
+        return np.array(self.task.error)
+
     def task_error_at(self, q: npt.ArrayLike, x_d: Any) -> np.ndarray:
-        """The task error `(k,)` at configuration `q` against `x_d`, leaving the state alone."""
+        """The task error `(k,)` at configuration `q` against `x_d`, leaving the state alone.
 
-    @abc.abstractmethod
+        The simulator uses it to measure the plant's true task error.
+        """
+        return self.task.error_at(q, x_d)
+
     def frame_position(self, q: npt.ArrayLike) -> np.ndarray:
         """World position `(3,)` [m] of the controlled frame at `q`."""
+        return self.task.frame_position(q)

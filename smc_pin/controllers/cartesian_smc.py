@@ -157,19 +157,9 @@ class CartesianSMC(SlidingModeController, TaskController):
 
     # --- state -----------------------------------------------------------------------------
     @property
-    def frame(self) -> str:  # type: ignore[override]
-        """The controlled frame."""
-        return self.task.frame
-
-    @property
     def mode(self) -> str:
         """`"position"` or `"pose"`."""
         return self.task.mode
-
-    @property
-    def task_dim(self) -> int:  # type: ignore[override]
-        """k, the dimension of the task error."""
-        return self.task.dim
 
     @property
     def redundant(self) -> bool:
@@ -202,11 +192,6 @@ class CartesianSMC(SlidingModeController, TaskController):
         return self.task.posture_gain
 
     @property
-    def task_error(self) -> np.ndarray:
-        """Task error x̃ `(k,)` of the last step: `p − p_d` [m] (and `log3(R R_dᵀ)` [rad])."""
-        return np.array(self.task.error)
-
-    @property
     def posture_error(self) -> np.ndarray:
         """`q ⊖ q_p` `(nv,)` [rad] of the last step (zeros on a non-redundant task)."""
         return np.array(self.task.posture_error)
@@ -220,17 +205,6 @@ class CartesianSMC(SlidingModeController, TaskController):
         """Restore the initial estimates; the default posture is taken again at the next step."""
         super().reset()
         self.task.reset()
-
-    def task_error_at(self, q: npt.ArrayLike, x_d: Any) -> np.ndarray:
-        """The task error `(k,)` at configuration `q` against `x_d`, without touching the state.
-
-        The simulator uses it to measure the plant's true task error.
-        """
-        return self.task.error_at(q, x_d)
-
-    def frame_position(self, q: npt.ArrayLike) -> np.ndarray:
-        """World position `(3,)` [m] of the controlled frame at `q`."""
-        return self.task.frame_position(q)
 
     # --- the control period ----------------------------------------------------------------
     def step(

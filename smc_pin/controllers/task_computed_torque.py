@@ -62,30 +62,15 @@ class TaskComputedTorque(TaskController):
             posture=posture,
             posture_gain=posture_gain,
         )
-        self.frame = frame
-        self.task_dim = self.task.dim
         self.Kp = as_gain_matrix(Kp, self.task.dim, "Kp")
         self.Kd = as_gain_matrix(Kd, self.task.dim, "Kd")
         self.torque_limit = resolve_torque_limit(robot, torque_limit)
         self._data = robot.model.createData()
         self.saturated = False
 
-    @property
-    def task_error(self) -> np.ndarray:
-        """x̃ `(k,)` of the last step."""
-        return np.array(self.task.error)
-
     def reset(self) -> None:
         """Forget the posture taken at the first step."""
         self.task.reset()
-
-    def task_error_at(self, q: npt.ArrayLike, x_d: Any) -> np.ndarray:
-        """The task error `(k,)` at `q` against `x_d`, leaving the state alone."""
-        return self.task.error_at(q, x_d)
-
-    def frame_position(self, q: npt.ArrayLike) -> np.ndarray:
-        """World position `(3,)` [m] of the controlled frame at `q`."""
-        return self.task.frame_position(q)
 
     def step(
         self,
