@@ -6,6 +6,8 @@ shape or the allowed values.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import numpy.typing as npt
 
@@ -15,19 +17,24 @@ __all__ = ["as_gain_matrix", "as_positive_vector", "as_vector", "check_dt"]
 
 
 _ZEROS: dict[int, np.ndarray] = {}
+_F64 = np.dtype(np.float64)  # numpy's shared descriptor; other float64 arrays take the slow path
 
 
-def as_vector(x: npt.ArrayLike, n: int, name: str) -> np.ndarray:
-    """Return `x` as a finite float vector of shape `(n,)`.
+def as_vector(x: npt.ArrayLike, n: int, name: str, *, finite: bool = True) -> np.ndarray:
+    """Return `x` as a finite float vector of shape `(n,)`, C-contiguous.
 
-    A float64 array of the right shape is returned as it is (no copy): this runs several
-    times per control step. Finiteness is checked with one dot product with zeros, which is
-    NaN exactly when an entry is NaN or infinite.
+    A C-contiguous float64 array of the right shape is returned as it is (no copy): this runs
+    several times per control step. Finiteness is checked with one dot product with zeros,
+    which is NaN exactly when an entry is NaN or infinite; `finite=False` leaves that check
+    to the caller for such arrays (the control kernels check finiteness themselves before
+    they change any state).
 
     Raises:
         InputError: if `x` does not have shape `(n,)` or holds NaN or Inf.
     """
-    if type(x) is np.ndarray and x.dtype == np.float64 and x.shape == (n,):
+    if type(x) is np.ndarray and x.dtype is _F64 and x.shape == (n,) and x.flags.c_contiguous:
+        if not finite:
+            return x
         zeros = _ZEROS.get(n)
         if zeros is None:
             zeros = _ZEROS.setdefault(n, np.zeros(n))
@@ -42,7 +49,7 @@ def as_vector(x: npt.ArrayLike, n: int, name: str) -> np.ndarray:
         raise InputError(f"{name} must have shape ({n},), got {arr.shape}")
     if not np.all(np.isfinite(arr)):
         raise InputError(f"{name} must be finite, got {arr}")
-    return arr
+    return np.ascontiguousarray(arr)
 
 
 def as_positive_vector(
@@ -110,6 +117,6 @@ def check_dt(dt: float, name: str = "dt") -> float:
         value = float(dt)
     except (TypeError, ValueError):
         raise InputError(f"{name} must be a positive number of seconds, got {dt!r}") from None
-    if not np.isfinite(value) or value <= 0.0:
+    if not math.isfinite(value) or value <= 0.0:
         raise InputError(f"{name} must be a positive number of seconds, got {dt!r}")
     return value

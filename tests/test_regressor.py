@@ -60,6 +60,24 @@ def test_slotine_li_regressor_matches_crba_coriolis_gravity(arm, basis, rng):
     assert worst < 1e-9
 
 
+def test_two_call_form_equals_three_call_polarization(arm, rng):
+    """Φ from two regressor calls equals Y(q, 0, a_r) + ¼ [Y(q, v + v_r, 0) − Y(q, v − v_r, 0)]."""
+    reg = SlotineLiRegressor(arm)
+    model, data = arm.model, arm.model.createData()
+    zero = np.zeros(arm.nv)
+    n = 10 * arm.n_bodies
+    for _ in range(5):
+        q, v, v_r, a_r = _state(arm, rng)
+        v, v_r = 3.0 * v, 0.1 * v_r  # unequal sizes: the squares must cancel exactly
+        three = pin.computeJointTorqueRegressor(model, data, q, zero, a_r) + 0.25 * (
+            pin.computeJointTorqueRegressor(model, data, q, v + v_r, zero)
+            - pin.computeJointTorqueRegressor(model, data, q, v - v_r, zero)
+        )
+        np.testing.assert_allclose(
+            reg(q, v, v_r, a_r)[:, :n], three, rtol=0, atol=1e-11 * np.abs(three).max()
+        )
+
+
 def test_measured_velocity_is_inside_coriolis(rng):
     """Φ(q, v, v_r, a_r) differs from Y(q, v_r, a_r) exactly by (C(q, v) − C(q, v_r)) v_r."""
     robot = cached_robot("ur5")

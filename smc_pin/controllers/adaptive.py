@@ -52,7 +52,7 @@ class SlotineLiAdaptive(JointController):
         self.alpha = self.alpha0.copy()
         self.torque_limit = resolve_torque_limit(self.robot, torque_limit)
         self._phi = np.empty((nv, m))
-        self._s = np.zeros(nv)
+        self._s = self._ref.s
         self.saturated = False
 
     @property
@@ -68,7 +68,6 @@ class SlotineLiAdaptive(JointController):
     def reset(self) -> None:
         """Back to α̂(0)."""
         self.alpha[:] = self.alpha0
-        self._s[:] = 0.0
         self._ref.reset()
 
     def step(
@@ -81,11 +80,9 @@ class SlotineLiAdaptive(JointController):
         dt: float,
     ) -> np.ndarray:
         """Torque `(nv,)` [N·m], then `α̂ ← α̂ − dt Γ Φᵀ s`; inputs checked before any change."""
-        qa, va, qda, vda, ada = self._ref.check(q, v, q_d, v_d, a_d)
         h = check_dt(dt)
         ref = self._ref
-        ref.update(qa, va, qda, vda, ada)
-        np.subtract(va, ref.v_r, out=self._s)
+        qa, va = ref.update(q, v, q_d, v_d, a_d)[:2]  # eq. (6) and s = q̇ − q̇_r
         self.regressor.compute_into(qa, va, ref.v_r, ref.a_r, self._phi)
         tau = self._phi @ self.alpha - self.Kd @ self._s
         self.saturated = scale_to_limit(tau, self.torque_limit)

@@ -248,4 +248,5 @@ class CartesianSMC(SlidingModeController, TaskController):
             dv, da = self.task.posture_terms(qa, va, null)
             self._v_r += dv
             self._a_r += da
-        return self._apply_law(qa, va, h)  # s = q̇ − q̇_r (36), then (8)-(10)
+        np.subtract(va, self._v_r, out=self._s)  # s = q̇ − q̇_r (36)
+        return self._apply_law(qa, va, h)  # (8)-(10)

@@ -77,9 +77,8 @@ class ComputedTorque(JointController):
         dt: float,
     ) -> np.ndarray:
         """Torque `(nv,)` [N·m]; inputs checked before use (`InputError`)."""
-        qa, va, qda, vda, ada = self._ref.check(q, v, q_d, v_d, a_d)
         check_dt(dt)
-        self._ref.update(qa, va, qda, vda, ada)
+        qa, va, _, _, ada = self._ref.update(q, v, q_d, v_d, a_d)
         self._a[:] = ada - self.Kd @ self._ref.v_error - self.Kp @ self._ref.q_error
         tau = np.array(pin.rnea(self.robot.model, self._data, qa, va, self._a))
         self.saturated = scale_to_limit(tau, self.torque_limit)

@@ -25,6 +25,13 @@ class ModelInertia:
     def __call__(self, q: np.ndarray) -> np.ndarray:
         """`M(q)`; the returned array is reused by the next call."""
         M = self._M
-        M[:] = pin.crba(self._model, self._data, q)
+        M[:] = self.upper(q)
         M[self._lower] = M.T[self._lower]
         return M
+
+    def upper(self, q: np.ndarray) -> np.ndarray:
+        """`M(q)` with only its upper triangle filled (what `pin.crba` gives), a new array.
+
+        The control kernels read the upper triangle only; this saves mirroring every step.
+        """
+        return np.asarray(pin.crba(self._model, self._data, q))

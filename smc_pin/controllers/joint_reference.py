@@ -1,7 +1,8 @@
 """`JointReference`: the joint-space reference of eq. (6), shared by the joint controllers.
 
-`q̃ = q ⊖ q_d` (`pin.difference(q_d, q)`, so continuous joints work), `q̃̇ = q̇ − q̇_d`,
-`q̇_r = q̇_d − Λ q̃`, `q̈_r = q̈_d − Λ q̃̇`, so that `s = q̇ − q̇_r = q̃̇ + Λ q̃` (eq. 4).
+`q̃ = q ⊖ q_d` (`pin.difference(q_d, q)`, so continuous joints work; `q − q_d` when every joint
+is a vector space), `q̃̇ = q̇ − q̇_d`, `q̇_r = q̇_d − Λ q̃`, `q̈_r = q̈_d − Λ q̃̇`, so that
+`s = q̇ − q̇_r = q̃̇ + Λ q̃` (eq. 4). The arithmetic is one compiled kernel (`smc_pin._jit`).
 """
 
 from __future__ import annotations
@@ -10,14 +11,18 @@ import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
+from smc_pin._jit import jit
 from smc_pin._validation import as_gain_matrix, as_vector
+from smc_pin.errors import InputError
 from smc_pin.robot import Robot
 
 __all__ = ["JointReference"]
 
+_NAMES = ("q", "v", "q_d", "v_d", "a_d")
+
 
 class JointReference:
-    """Checks the joint inputs and computes q̃, q̃̇, q̇_r and q̈_r into preallocated arrays.
+    """Checks the joint inputs and computes q̃, q̃̇, q̇_r, q̈_r and s into preallocated arrays.
 
     Args:
         robot: the controller's model.
@@ -30,14 +35,18 @@ class JointReference:
     def __init__(self, robot: Robot, Lambda: npt.ArrayLike) -> None:
         self.robot = robot
         self._model = robot.model
+        self._nq, self._nv = robot.nq, robot.nv
+        self._vector_space = robot.vector_space
         self.Lambda = as_gain_matrix(Lambda, robot.nv, "Lambda")
         nv = robot.nv
         self.q_error = np.zeros(nv)
         self.v_error = np.zeros(nv)
         self.v_r = np.zeros(nv)
         self.a_r = np.zeros(nv)
+        self.s = np.zeros(nv)
+        self._no_error = np.zeros(0)
 
-    def check(
+    def update(
         self,
         q: npt.ArrayLike,
         v: npt.ArrayLike,
@@ -45,28 +54,79 @@ class JointReference:
         v_d: npt.ArrayLike,
         a_d: npt.ArrayLike,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """The inputs as finite float vectors, or an `InputError` with the expected shape."""
-        nq, nv = self.robot.nq, self.robot.nv
-        return (
-            as_vector(q, nq, "q"),
-            as_vector(v, nv, "v"),
-            as_vector(q_d, nq, "q_d"),
-            as_vector(v_d, nv, "v_d"),
-            as_vector(a_d, nv, "a_d"),
-        )
+        """Check the inputs, then compute `q_error`, `v_error`, `v_r`, `a_r` and `s`.
 
-    def update(
-        self, q: np.ndarray, v: np.ndarray, q_d: np.ndarray, v_d: np.ndarray, a_d: np.ndarray
-    ) -> None:
-        """Compute `q_error`, `v_error`, `v_r` and `a_r` for checked inputs. Implements eq. (6)."""
-        self.q_error[:] = pin.difference(self._model, q_d, q)  # q̃ = q ⊖ q_d
-        np.subtract(v, v_d, out=self.v_error)  # q̃̇
-        np.dot(self.Lambda, self.q_error, out=self.v_r)
-        np.subtract(v_d, self.v_r, out=self.v_r)  # q̇_r = q̇_d − Λ q̃
-        np.dot(self.Lambda, self.v_error, out=self.a_r)
-        np.subtract(a_d, self.a_r, out=self.a_r)  # q̈_r = q̈_d − Λ q̃̇
+        Implements eqs. (4) and (6). Nothing is written unless every input is finite and of
+        the right shape.
+
+        Args:
+            q: measured configuration `(nq,)`.
+            v: measured velocity `(nv,)` [rad/s].
+            q_d: desired configuration `(nq,)`.
+            v_d: desired velocity `(nv,)` [rad/s].
+            a_d: desired acceleration `(nv,)` [rad/s²].
+
+        Returns:
+            `(q, v, q_d, v_d, a_d)` as float vectors (no copy when they already are).
+
+        Raises:
+            InputError: on a wrong shape, a NaN or an Inf (the message names the argument).
+        """
+        nq, nv = self._nq, self._nv
+        qa = as_vector(q, nq, "q", finite=False)
+        va = as_vector(v, nv, "v", finite=False)
+        qda = as_vector(q_d, nq, "q_d", finite=False)
+        vda = as_vector(v_d, nv, "v_d", finite=False)
+        ada = as_vector(a_d, nv, "a_d", finite=False)
+        # q̃ = q ⊖ q_d: the kernel subtracts when every joint is a vector space
+        diff = self._no_error if self._vector_space else pin.difference(self._model, qda, qa)
+        bad = _reference_kernel(
+            qa, va, qda, vda, ada, diff, self.Lambda, self.q_error, self.v_error, self.v_r,
+            self.a_r, self.s,
+        )  # fmt: skip
+        if bad >= 0:
+            raise InputError(f"{_NAMES[bad]} must be finite, got {(qa, va, qda, vda, ada)[bad]}")
+        return qa, va, qda, vda, ada
 
     def reset(self) -> None:
-        """Zero the errors and references."""
-        for arr in (self.q_error, self.v_error, self.v_r, self.a_r):
+        """Zero the errors, references and s."""
+        for arr in (self.q_error, self.v_error, self.v_r, self.a_r, self.s):
             arr[:] = 0.0
+
+
+@jit
+def _reference_kernel(
+    q: np.ndarray,
+    v: np.ndarray,
+    q_d: np.ndarray,
+    v_d: np.ndarray,
+    a_d: np.ndarray,
+    diff: np.ndarray,
+    Lambda: np.ndarray,
+    q_error: np.ndarray,
+    v_error: np.ndarray,
+    v_r: np.ndarray,
+    a_r: np.ndarray,
+    s: np.ndarray,
+) -> int:
+    """Eqs. (4), (6) into the outputs; −1, or the index of the first non-finite input.
+
+    `diff` is `pin.difference(q_d, q)` `(nv,)`, or empty to use `q − q_d`.
+    """
+    for k, arr in enumerate((q, v, q_d, v_d, a_d)):
+        for x in arr:
+            if not np.isfinite(x):
+                return k
+    n = v.shape[0]
+    for j in range(n):
+        q_error[j] = diff[j] if diff.shape[0] == n else q[j] - q_d[j]  # q̃
+        v_error[j] = v[j] - v_d[j]  # q̃̇
+    for j in range(n):
+        lq, lv = 0.0, 0.0
+        for k in range(n):
+            lq += Lambda[j, k] * q_error[k]
+            lv += Lambda[j, k] * v_error[k]
+        v_r[j] = v_d[j] - lq  # q̇_r = q̇_d − Λ q̃
+        a_r[j] = a_d[j] - lv  # q̈_r = q̈_d − Λ q̃̇
+        s[j] = v[j] - v_r[j]  # s = q̇ − q̇_r = q̃̇ + Λ q̃
+    return -1

@@ -93,7 +93,8 @@ class JointSMC(SlidingModeController, JointController):
             leakage=leakage,
         )
         self._ref = JointReference(self.robot, Lambda)
-        self._v_r, self._a_r = self._ref.v_r, self._ref.a_r  # the law reads them in place
+        # the law reads them in place
+        self._v_r, self._a_r, self._s = self._ref.v_r, self._ref.a_r, self._ref.s
 
     @classmethod
     def auto(
@@ -166,7 +167,7 @@ class JointSMC(SlidingModeController, JointController):
         Raises:
             InputError: on a wrong shape, a NaN or Inf, or `dt <= 0`.
         """
-        qa, va, qda, vda, ada = self._ref.check(q, v, q_d, v_d, a_d)
         h = check_dt(dt)
-        self._ref.update(qa, va, qda, vda, ada)  # q̃, q̇_r = q̇_d − Λ q̃ (6), q̈_r = q̈_d − Λ q̃̇
-        return self._apply_law(qa, va, h)  # s = q̃̇ + Λ q̃ = q̇ − q̇_r   (4), then (8)-(10)
+        # q̃, q̇_r = q̇_d − Λ q̃ (6), q̈_r = q̈_d − Λ q̃̇, s = q̃̇ + Λ q̃ = q̇ − q̇_r (4)
+        qa, va = self._ref.update(q, v, q_d, v_d, a_d)[:2]
+        return self._apply_law(qa, va, h)  # (8)-(10)

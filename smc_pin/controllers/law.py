@@ -15,6 +15,11 @@ returns the torque and integrates the adaptation laws over the period:
 The adaptation is integrated by explicit Euler over the control period, after the torque has
 been computed with the current estimates.
 
+The arithmetic of a period is one compiled kernel (`_torque_kernel`, see `smc_pin._jit`); the
+class validates the gains, owns the state and hands the kernel its arrays, grouped by size:
+`(5, nv, nv)` matrices, `(_P_ROWS, m)` per-parameter rows, `(_J_ROWS, nv)` per-joint rows and
+scalars, each row named by an index constant below. The public attributes are views of them.
+
 Beyond the paper, for sampled control on real arms: `inertia_scaled` gains (`K_d = L K Lᵀ` with
 the model's `M(q) = L Lᵀ`), a `layer_bandwidth` that widens the layer in `y` when the switching
 term's gain would exceed what the control rate supports, and torque limits with anti-windup.
@@ -26,12 +31,10 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
-import scipy.linalg
 
+from smc_pin._jit import jit
 from smc_pin._validation import as_gain_matrix, as_positive_vector
 from smc_pin.errors import ConfigurationError
-
-_potrf, _trtri = scipy.linalg.lapack.dpotrf, scipy.linalg.lapack.dtrtri
 
 __all__ = ["BoundEstimationLaw", "RobustGains", "sat"]
 
@@ -123,66 +126,100 @@ class BoundEstimationLaw:
         leakage: float = 0.0,
     ) -> None:
         n, m = n_joints, n_params
-        self.adaptive = bool(adaptive)
-        self.eta_max = None if eta_max is None else as_positive_vector(eta_max, m, "eta_max")
+        self.n_joints, self.n_params = n, m
+        if robust is not None and not isinstance(robust, RobustGains):
+            raise ConfigurationError(f"robust must be a RobustGains, got {type(robust).__name__}")
         if not np.isfinite(leakage) or leakage < 0:
             raise ConfigurationError(f"leakage must be finite and >= 0 [1/s], got {leakage!r}")
-        self.leakage = float(leakage)
-        self.torque_limit = (
-            None if torque_limit is None else as_positive_vector(torque_limit, n, "torque_limit")
-        )
-        self.saturated = False
-        self.Kd = as_gain_matrix(Kd, n, "Kd")
-        self.inertia_scaled = bool(inertia_scaled)
-        self.Kd_relative = self.Kd.copy()
-        diag = float(self.Kd[0, 0])
-        self._kd_scalar = diag if np.array_equal(self.Kd, diag * np.eye(n)) else None
-        self.Gamma = as_positive_vector(Gamma, m, "Gamma")
-        self.eta0 = as_positive_vector(eta0, m, "eta0", allow_zero=True)
-        self.boundary_layer = (
+        if layer_bandwidth is not None:
+            if boundary_layer is None:
+                raise ConfigurationError("layer_bandwidth needs a boundary_layer")
+            if not np.isfinite(layer_bandwidth) or layer_bandwidth <= 0:
+                raise ConfigurationError(f"layer_bandwidth must be > 0, got {layer_bandwidth!r}")
+            if layer_inertia is None and not inertia_scaled:
+                raise ConfigurationError("layer_bandwidth needs layer_inertia or inertia_scaled")
+        kd = as_gain_matrix(Kd, n, "Kd")
+        gamma = as_positive_vector(Gamma, m, "Gamma")
+        eta_init = as_positive_vector(eta0, m, "eta0", allow_zero=True)
+        cap = None if eta_max is None else as_positive_vector(eta_max, m, "eta_max")
+        layer = (
             None
             if boundary_layer is None
             else as_positive_vector(boundary_layer, n, "boundary_layer")
         )
-        if robust is not None and not isinstance(robust, RobustGains):
-            raise ConfigurationError(f"robust must be a RobustGains, got {type(robust).__name__}")
-        self.robust = robust
-        if alpha0 is None:
-            self.alpha0: np.ndarray | None = None
-        else:
+        limit = (
+            None if torque_limit is None else as_positive_vector(torque_limit, n, "torque_limit")
+        )
+        if alpha0 is not None:
             a0 = np.asarray(alpha0, dtype=float)
             if a0.shape != (m,) or not np.all(np.isfinite(a0)):
                 raise ConfigurationError(f"nominal parameters must be finite with shape ({m},)")
-            self.alpha0 = a0.copy()
-        self.n_joints, self.n_params = n, m
+        inertia = (
+            None if layer_inertia is None else as_gain_matrix(layer_inertia, n, "layer_inertia")
+        )
+
+        # the kernel's arrays; the attributes below are views of them
+        self._mats = np.zeros((_N_MATS, n, n))
+        self._per_param = np.zeros((_P_ROWS, m))
+        self._per_joint = np.zeros((_J_ROWS, n))
+        self._scalars = np.zeros(_N_SCALARS)
+        self._flags = np.zeros(_N_FLAGS, dtype=np.int64)
+        self._work = np.zeros((n, m))
+        self._no_inertia = np.zeros((0, 0))
+        self.Kd = self._mats[_KD]
+        self.Kd_relative = self._mats[_KD_REL]
+        self.Kd[:] = kd
+        self.Kd_relative[:] = kd
+        self.Gamma = self._per_param[_GAMMA]
+        self.Gamma[:] = gamma
+        self.eta0 = self._per_param[_ETA0]
+        self.eta0[:] = eta_init
+        self.eta = self._per_param[_ETA]
+        self.Phi_T_s = self._per_param[_Y]
+        self.s_phi = self._per_joint[_S_PHI]
+        self.sigma = self._scalars[_SIGMA0 : _SIGMA1 + 1]
+        self.alpha0: np.ndarray | None = None
+        if alpha0 is not None:
+            self.alpha0 = self._per_param[_ALPHA0]
+            self.alpha0[:] = a0
+        self.eta_max: np.ndarray | None = None
+        if cap is not None:
+            self.eta_max = self._per_param[_ETA_MAX]
+            self.eta_max[:] = cap
+        self.boundary_layer: np.ndarray | None = None
+        if layer is not None:
+            self.boundary_layer = self._per_joint[_PHI]
+            self.boundary_layer[:] = layer
+        self.torque_limit: np.ndarray | None = None
+        if limit is not None:
+            self.torque_limit = self._per_joint[_LIMIT]
+            self.torque_limit[:] = limit
+        self.robust = robust
+        self.adaptive = bool(adaptive)
+        self.leakage = float(leakage)
         self.layer_bandwidth = None if layer_bandwidth is None else float(layer_bandwidth)
-        self._l_inv: np.ndarray | None = None
-        if self.layer_bandwidth is not None:
-            if self.boundary_layer is None:
-                raise ConfigurationError("layer_bandwidth needs a boundary_layer")
-            if not np.isfinite(self.layer_bandwidth) or self.layer_bandwidth <= 0:
-                raise ConfigurationError(f"layer_bandwidth must be > 0, got {layer_bandwidth!r}")
-            if layer_inertia is None and not self.inertia_scaled:
-                raise ConfigurationError("layer_bandwidth needs layer_inertia or inertia_scaled")
-            self._w_phi = np.empty((n, m))
-            self._w_scaled = np.empty((n, m))
-            self._g_norm = np.empty((n, n))
-            self._gain = np.empty(m)
-        if layer_inertia is not None:
-            self.set_inertia(as_gain_matrix(layer_inertia, n, "layer_inertia"), gains=False)
-        # state
-        self.eta = self.eta0.copy()
-        self.sigma = np.zeros(2)
-        self.Phi_T_s = np.zeros(m)
-        self.s_phi = np.zeros(n)
-        # work buffers
-        self._abs_phi = np.empty((n, m))
-        self._eps = np.empty(m)
-        self._w = np.empty(m)
-        self._coef = np.empty(m)
-        self._rate = np.empty(m)
-        self._sat_s = np.empty(n)
-        self._tmp = np.empty(n)
+        self.inertia_scaled = bool(inertia_scaled)
+        diag = float(kd[0, 0])
+        self._kd_scalar = diag if np.array_equal(kd, diag * np.eye(n)) else None
+        self.saturated = False
+
+        flags, scalars = self._flags, self._scalars
+        flags[_HAS_LAYER] = layer is not None
+        flags[_ROBUST] = robust is not None
+        flags[_NOMINAL] = alpha0 is not None
+        flags[_HAS_LIMIT] = limit is not None
+        flags[_ADAPTIVE] = self.adaptive
+        flags[_HAS_ETA_MAX] = cap is not None
+        flags[_WIDEN] = self.layer_bandwidth is not None
+        flags[_SCALE_GAINS] = self.inertia_scaled
+        flags[_KD_IS_SCALAR] = self._kd_scalar is not None
+        scalars[_LEAKAGE] = self.leakage
+        scalars[_BANDWIDTH] = self.layer_bandwidth or 0.0
+        scalars[_KD_SCALAR] = self._kd_scalar or 0.0
+        if robust is not None:
+            scalars[_ZETA0], scalars[_ZETA1] = robust.zeta0, robust.zeta1
+        if inertia is not None:
+            self.set_inertia(inertia, gains=False)
         self.reset()
 
     def reset(self) -> None:
@@ -194,6 +231,7 @@ class BoundEstimationLaw:
             self.sigma[:] = 0.0
         self.Phi_T_s[:] = 0.0
         self.s_phi[:] = 0.0
+        self.saturated = False
 
     def set_inertia(self, M: np.ndarray, *, gains: bool = True) -> None:
         """Take the model's inertia `M` `(nv, nv)` [kg·m²] at the current configuration.
@@ -201,121 +239,295 @@ class BoundEstimationLaw:
         With `inertia_scaled`, `K_d = L K_rel Lᵀ` (`M = L Lᵀ`, `K_rel` the `Kd` given, per unit
         inertia [1/s]; `k M` when `K_rel = k I`): the same bandwidth on every joint whatever
         its inertia. The layer bandwidth (`layer_bandwidth`) is measured against the same `M`.
+        `gains=False` takes `M` for the layer bandwidth only.
 
         Raises:
             ConfigurationError: if `M` is not positive definite.
         """
-        if gains and self.inertia_scaled and self._kd_scalar is not None:
-            np.multiply(M, self._kd_scalar, out=self.Kd)
-            if self.layer_bandwidth is None:
-                return
-        chol, info = _potrf(M, lower=1, clean=1)
-        if info != 0:
+        mat = np.ascontiguousarray(M, dtype=float)
+        if not _set_inertia(mat, self._mats, self._flags, self._scalars, gains):
             raise ConfigurationError("the inertia matrix is not positive definite")
-        if gains and self.inertia_scaled and self._kd_scalar is None:
-            np.dot(chol, self.Kd_relative, out=self.Kd)
-            self.Kd[:] = self.Kd @ chol.T
-        if self.layer_bandwidth is not None:
-            self._l_inv, info = _trtri(chol, lower=1)
 
-    def _widen_layer(self, Phi: np.ndarray) -> None:
-        """Widen ε so that the switching term's gain in s stays within the rate's bandwidth.
-
-        Inside the layer the switching term is linear in s with gain
-        `G = Σ_i (η̂_i / ε_i) Φ_i Φ_iᵀ`. With `M = L Lᵀ`, the Frobenius norm of
-        `L⁻¹ G L⁻ᵀ = W diag(η̂ / ε) Wᵀ` (`W = L⁻¹ Φ`) bounds the largest eigenvalue of `M⁻¹ G`,
-        the bandwidth the switching term adds [1/s]. When it exceeds `layer_bandwidth`, every
-        ε_i is scaled up by the same factor so that it does not.
-        """
-        assert self._l_inv is not None and self.layer_bandwidth is not None
-        w, scaled = self._w_phi, self._w_scaled
-        np.dot(self._l_inv, Phi, out=w)
-        np.divide(self.eta, self._eps, out=self._gain)
-        np.multiply(w, self._gain, out=scaled)
-        np.dot(scaled, w.T, out=self._g_norm)
-        total = float(np.linalg.norm(self._g_norm))
-        if total > self.layer_bandwidth:
-            self._eps *= total / self.layer_bandwidth
-
-    def torque(self, Phi: np.ndarray, s: np.ndarray, dt: float, out: np.ndarray) -> np.ndarray:
+    def torque(
+        self,
+        Phi: np.ndarray,
+        s: np.ndarray,
+        dt: float,
+        out: np.ndarray,
+        M: np.ndarray | None = None,
+    ) -> np.ndarray:
         """The torque of one control period, then the adaptation over it.
 
         Implements eqs. (8)–(10); (17)–(21) with `robust`; (29)–(31) with a boundary layer.
 
         Args:
-            Phi: the regressor Φ `(nv, m)` at `(q, q̇, q̇_r, q̈_r)`.
+            Phi: the regressor Φ `(nv, m)` at `(q, q̇, q̇_r, q̈_r)`, float64, C-contiguous.
             s: the sliding variable `(nv,)` [rad/s].
             dt: the control period [s] over which the adaptation laws are integrated.
             out: `(nv,)` array that receives the torque [N·m].
+            M: the model's inertia `(nv, nv)` [kg·m²] at this step (`set_inertia` first), or
+                None to keep the last one.
 
         Returns:
             `out`.
+
+        Raises:
+            ConfigurationError: if `M` is not positive definite (nothing is changed).
         """
-        y, w, phi = self.Phi_T_s, self._w, self.boundary_layer
-        np.dot(s, Phi, out=y)  # y = Φᵀ s
-        if phi is None:
-            np.sign(y, out=w)
-            s_fb = s
-        else:
-            np.divide(s, phi, out=self._sat_s)
-            sat(self._sat_s, out=self._sat_s)
-            np.multiply(phi, self._sat_s, out=self.s_phi)
-            np.subtract(s, self.s_phi, out=self.s_phi)  # s_φ = s − φ sat(s/φ)
-            np.abs(Phi, out=self._abs_phi)
-            np.dot(phi, self._abs_phi, out=self._eps)  # ε_i = Σ_j φ_j abs(Φ_ji)
-            np.maximum(self._eps, 1e-300, out=self._eps)
-            if self._l_inv is not None:
-                self._widen_layer(Phi)
-            np.divide(y, self._eps, out=w)
-            sat(w, out=w)
-            s_fb = self.s_phi
-        # u = Φ (α₀ − η̂ ⊙ w) − K_d s_fb
-        coef = self._coef
-        np.multiply(self.eta, w, out=coef)
-        np.negative(coef, out=coef)
-        if self.alpha0 is not None:
-            coef += self.alpha0
-        np.dot(Phi, coef, out=out)
-        np.dot(self.Kd, s_fb, out=self._tmp)
-        out -= self._tmp
-        if self.robust is not None:
-            np.multiply(s_fb, self.sigma[0], out=self._tmp)
-            out -= self._tmp
-            if phi is None:
-                np.sign(s, out=self._tmp)
-            else:
-                self._tmp[:] = self._sat_s
-            self._tmp *= self.sigma[1]
-            out -= self._tmp
-        if self.torque_limit is not None:
-            np.abs(out, out=self._tmp)
-            np.divide(self._tmp, self.torque_limit, out=self._tmp)
-            excess = float(np.max(self._tmp))
-            self.saturated = excess > 1.0
-            if self.saturated:
-                # scale the whole vector: clipping joint by joint would break the coupling
-                # the torque compensates, and destabilise light distal joints
-                out /= excess
-                return out  # anti-windup: no adaptation while the torque is saturated
-        if not self.adaptive:
-            return out
-        # adaptation: η̂̇ = Γ abs(Φᵀ s_adapt), σ̂̇0 = ζ0 ‖s_adapt‖², σ̂̇1 = ζ1 ‖s_adapt‖
-        if phi is None:
-            np.abs(y, out=self._rate)
-        else:
-            np.dot(s_fb, Phi, out=self._rate)
-            np.abs(self._rate, out=self._rate)
-        self._rate *= self.Gamma
-        if self.leakage:
-            self._rate -= self.leakage * (self.eta - self.eta0)
-        self._rate *= dt
-        self.eta += self._rate
-        if self.eta_max is not None:
-            np.minimum(self.eta, self.eta_max, out=self.eta)
-        if self.leakage:
-            np.maximum(self.eta, 0.0, out=self.eta)
-        if self.robust is not None:
-            norm = float(np.linalg.norm(s_fb))
-            self.sigma[0] += dt * self.robust.zeta0 * norm * norm
-            self.sigma[1] += dt * self.robust.zeta1 * norm
+        status = _torque_kernel(
+            Phi,
+            s,
+            dt,
+            out,
+            self._no_inertia if M is None else M,
+            self._mats,
+            self._per_param,
+            self._per_joint,
+            self._scalars,
+            self._flags,
+            self._work,
+        )
+        if status < 0:
+            raise ConfigurationError("the inertia matrix is not positive definite")
+        self.saturated = status == 1
         return out
+
+
+# --- the kernel's array layout -------------------------------------------------------------
+# (5, nv, nv) matrices
+_KD, _KD_REL, _L_INV, _CHOL, _GAIN = range(5)
+_N_MATS = 5
+# (_P_ROWS, m) per-parameter rows: constants, state (η̂, y = Φᵀ s) and scratch
+_GAMMA, _ETA0, _ALPHA0, _ETA_MAX, _ETA, _Y, _EPS, _W, _RATE = range(9)
+_P_ROWS = 9
+# (_J_ROWS, nv) per-joint rows: constants, state (s_φ) and scratch
+_PHI, _LIMIT, _S_PHI, _SAT_S = range(4)
+_J_ROWS = 4
+# scalars: constants and the robust state (σ̂0, σ̂1)
+_LEAKAGE, _BANDWIDTH, _KD_SCALAR, _ZETA0, _ZETA1, _SIGMA0, _SIGMA1 = range(7)
+_N_SCALARS = 7
+# flags (0 or 1)
+(
+    _HAS_LAYER,
+    _ROBUST,
+    _NOMINAL,
+    _HAS_LIMIT,
+    _ADAPTIVE,
+    _HAS_ETA_MAX,
+    _WIDEN,
+    _SCALE_GAINS,
+    _KD_IS_SCALAR,
+) = range(9)
+_N_FLAGS = 9
+
+
+@jit
+def _cholesky(M: np.ndarray, L: np.ndarray) -> bool:
+    """`M = L Lᵀ` into the lower triangle of `L` (upper zeroed); False if M is not PD.
+
+    Reads the upper triangle of `M` only.
+    """
+    n = M.shape[0]
+    L[:] = 0.0
+    for j in range(n):
+        d = M[j, j]
+        for k in range(j):
+            d -= L[j, k] * L[j, k]
+        if not d > 0.0:  # also catches NaN
+            return False
+        L[j, j] = np.sqrt(d)
+        for i in range(j + 1, n):
+            acc = M[j, i]
+            for k in range(j):
+                acc -= L[i, k] * L[j, k]
+            L[i, j] = acc / L[j, j]
+    return True
+
+
+@jit
+def _set_inertia(
+    M: np.ndarray, mats: np.ndarray, flags: np.ndarray, scalars: np.ndarray, gains: bool
+) -> bool:
+    """`K_d` from `M` (inertia-scaled gains) and `L⁻¹` (layer bandwidth); False if M not PD.
+
+    Reads the upper triangle of `M` only (`pin.crba` fills no more). Nothing is written when
+    `M` is not positive definite.
+    """
+    n = M.shape[0]
+    scale = gains and flags[_SCALE_GAINS] == 1
+    chol = mats[_CHOL]
+    # K_d = k M needs no factor (M is the caller's, trusted PD) unless L⁻¹ is wanted
+    if (not scale or flags[_KD_IS_SCALAR] == 0 or flags[_WIDEN] == 1) and not _cholesky(M, chol):
+        return False
+    if scale:
+        kd = mats[_KD]
+        if flags[_KD_IS_SCALAR] == 1:
+            for i in range(n):
+                for j in range(i, n):
+                    kd[i, j] = scalars[_KD_SCALAR] * M[i, j]
+                    kd[j, i] = kd[i, j]
+        else:
+            kd[:] = chol @ mats[_KD_REL] @ chol.T
+    if flags[_WIDEN] == 1:  # L⁻¹ by forward substitution, column by column
+        l_inv = mats[_L_INV]
+        l_inv[:] = 0.0
+        for c in range(n):
+            l_inv[c, c] = 1.0 / chol[c, c]
+            for i in range(c + 1, n):
+                acc = 0.0
+                for k in range(c, i):
+                    acc -= chol[i, k] * l_inv[k, c]
+                l_inv[i, c] = acc / chol[i, i]
+    return True
+
+
+@jit
+def _torque_kernel(
+    Phi: np.ndarray,
+    s: np.ndarray,
+    dt: float,
+    out: np.ndarray,
+    M: np.ndarray,
+    mats: np.ndarray,
+    per_param: np.ndarray,
+    per_joint: np.ndarray,
+    scalars: np.ndarray,
+    flags: np.ndarray,
+    work: np.ndarray,
+) -> int:
+    """One period of the law: the torque into `out`, then the adaptation over `dt`.
+
+    Implements eqs. (8)–(10), (17)–(21), (29)–(31) (see the module docstring). `M` `(nv, nv)`
+    is this step's inertia, or `(0, 0)` to keep the last. Returns 0, 1 when the torque was
+    scaled down to the limits (no adaptation then), or −1 when `M` is not positive definite
+    (nothing changed).
+    """
+    n, m = Phi.shape
+    if M.shape[0] == n and not _set_inertia(M, mats, flags, scalars, True):
+        return -1
+    kd = mats[_KD]
+    eta, y, eps, w = per_param[_ETA], per_param[_Y], per_param[_EPS], per_param[_W]
+    phi, s_phi, sat_s = per_joint[_PHI], per_joint[_S_PHI], per_joint[_SAT_S]
+    layer = flags[_HAS_LAYER] == 1
+    robust = flags[_ROBUST] == 1
+
+    for i in range(m):  # y = Φᵀ s
+        acc = 0.0
+        for j in range(n):
+            acc += Phi[j, i] * s[j]
+        y[i] = acc
+    if layer:
+        for j in range(n):  # s_φ = s − φ sat(s/φ)
+            sat_s[j] = min(1.0, max(-1.0, s[j] / phi[j]))
+            s_phi[j] = s[j] - phi[j] * sat_s[j]
+        for i in range(m):  # ε_i = Σ_j φ_j abs(Φ_ji)
+            acc = 0.0
+            for j in range(n):
+                acc += phi[j] * abs(Phi[j, i])
+            eps[i] = max(acc, 1e-300)
+        if flags[_WIDEN] == 1:
+            _widen_layer(Phi, eta, eps, mats[_L_INV], mats[_GAIN], work, scalars[_BANDWIDTH])
+        for i in range(m):
+            w[i] = min(1.0, max(-1.0, y[i] / eps[i]))
+        s_fb = s_phi
+    else:
+        for i in range(m):
+            w[i] = np.sign(y[i])
+        s_fb = s
+
+    # u = Φ (α₀ − η̂ ⊙ w) − K_d s_fb   [− σ̂0 s_fb − σ̂1 sgn(s) or sat(s/φ)]
+    nominal = flags[_NOMINAL] == 1
+    alpha0 = per_param[_ALPHA0]
+    for i in range(m):
+        w[i] = (alpha0[i] if nominal else 0.0) - eta[i] * w[i]  # w now holds the coefficients
+    for j in range(n):
+        acc = 0.0
+        for i in range(m):
+            acc += Phi[j, i] * w[i]
+        for k in range(n):
+            acc -= kd[j, k] * s_fb[k]
+        if robust:
+            switch = sat_s[j] if layer else np.sign(s[j])
+            acc -= scalars[_SIGMA0] * s_fb[j] + scalars[_SIGMA1] * switch
+        out[j] = acc
+
+    if flags[_HAS_LIMIT] == 1:
+        limit = per_joint[_LIMIT]
+        excess = 0.0
+        for j in range(n):
+            excess = max(excess, abs(out[j]) / limit[j])
+        if excess > 1.0:
+            # scale the whole vector: clipping joint by joint would break the coupling
+            # the torque compensates, and destabilise light distal joints
+            for j in range(n):
+                out[j] /= excess
+            return 1  # anti-windup: no adaptation while the torque is saturated
+    if flags[_ADAPTIVE] == 0:
+        return 0
+
+    # adaptation: η̂̇ = Γ abs(Φᵀ s_fb) [− leakage (η̂ − η̂0)], σ̂̇0 = ζ0 ‖s_fb‖², σ̂̇1 = ζ1 ‖s_fb‖
+    gamma, eta0, rate = per_param[_GAMMA], per_param[_ETA0], per_param[_RATE]
+    leakage = scalars[_LEAKAGE]
+    for i in range(m):
+        if layer:
+            acc = 0.0
+            for j in range(n):
+                acc += Phi[j, i] * s_fb[j]
+        else:
+            acc = y[i]
+        rate[i] = gamma[i] * abs(acc) - leakage * (eta[i] - eta0[i])
+    cap = flags[_HAS_ETA_MAX] == 1
+    eta_max = per_param[_ETA_MAX]
+    for i in range(m):
+        eta[i] += dt * rate[i]
+        if cap:
+            eta[i] = min(eta[i], eta_max[i])
+        if leakage > 0.0:
+            eta[i] = max(eta[i], 0.0)
+    if robust:
+        norm_sq = 0.0
+        for j in range(n):
+            norm_sq += s_fb[j] * s_fb[j]
+        scalars[_SIGMA0] += dt * scalars[_ZETA0] * norm_sq
+        scalars[_SIGMA1] += dt * scalars[_ZETA1] * np.sqrt(norm_sq)
+    return 0
+
+
+@jit
+def _widen_layer(
+    Phi: np.ndarray,
+    eta: np.ndarray,
+    eps: np.ndarray,
+    l_inv: np.ndarray,
+    gain: np.ndarray,
+    w_phi: np.ndarray,
+    bandwidth: float,
+) -> None:
+    """Widen ε so that the switching term's gain in s stays within the rate's bandwidth.
+
+    Inside the layer the switching term is linear in s with gain
+    `G = Σ_i (η̂_i / ε_i) Φ_i Φ_iᵀ`. With `M = L Lᵀ`, the Frobenius norm of
+    `L⁻¹ G L⁻ᵀ = W diag(η̂ / ε) Wᵀ` (`W = L⁻¹ Φ`) bounds the largest eigenvalue of `M⁻¹ G`,
+    the bandwidth the switching term adds [1/s]. When it exceeds `bandwidth`, every ε_i is
+    scaled up by the same factor so that it does not.
+    """
+    n, m = Phi.shape
+    for j in range(n):  # W = L⁻¹ Φ (L⁻¹ lower triangular)
+        for i in range(m):
+            acc = 0.0
+            for k in range(j + 1):
+                acc += l_inv[j, k] * Phi[k, i]
+            w_phi[j, i] = acc
+    total_sq = 0.0
+    for a in range(n):  # ‖W diag(η̂/ε) Wᵀ‖_F², symmetric: each pair once
+        for b in range(a, n):
+            acc = 0.0
+            for i in range(m):
+                acc += w_phi[a, i] * w_phi[b, i] * (eta[i] / eps[i])
+            gain[a, b] = acc
+            total_sq += acc * acc if a == b else 2.0 * acc * acc
+    total = np.sqrt(total_sq)
+    if total > bandwidth:
+        factor = total / bandwidth
+        for i in range(m):
+            eps[i] *= factor

@@ -227,13 +227,12 @@ class SlidingModeController(Controller):
 
     # --- the law ---------------------------------------------------------------------------
     def _apply_law(self, q: np.ndarray, v: np.ndarray, dt: float) -> np.ndarray:
-        """`s = q̇ − q̇_r`, Φ at `(q, q̇, q̇_r, q̈_r)`, then the law; returns the torque `(nv,)`.
+        """Φ at `(q, q̇, q̇_r, q̈_r)`, then the law; returns the torque `(nv,)`.
 
-        `self._v_r` and `self._a_r` must hold this step's q̇_r and q̈_r.
+        `self._v_r`, `self._a_r` and `self._s` must hold this step's q̇_r, q̈_r and
+        `s = q̇ − q̇_r`.
         """
-        np.subtract(v, self._v_r, out=self._s)
         self.regressor.compute_into(q, v, self._v_r, self._a_r, self._phi)
-        if self._inertia is not None:
-            self.law.set_inertia(self._inertia(q))
-        self.law.torque(self._phi, self._s, dt, self._tau)
+        M = None if self._inertia is None else self._inertia.upper(q)
+        self.law.torque(self._phi, self._s, dt, self._tau, M)
         return np.array(self._tau)

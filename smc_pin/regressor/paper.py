@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 
+from smc_pin._jit import jit
 from smc_pin.errors import ConfigurationError
 from smc_pin.regressor.base import Regressor
 from smc_pin.regressor.slotine_li import SlotineLiRegressor
@@ -55,19 +56,7 @@ class PaperRegressor(Regressor):
         self, q: np.ndarray, v: np.ndarray, v_r: np.ndarray, a_r: np.ndarray, out: np.ndarray
     ) -> None:
         """Write the paper's Φ `(2, 3)` into `out`, unchecked. Implements Sec. V's Φ."""
-        th, ph = q[0], q[1]
-        thd, phd = v[0], v[1]
-        v1, v2 = v_r[0], v_r[1]
-        a1, a2 = a_r[0], a_r[1]
-        e = self.g / self.r1
-        c, s = math.cos(ph), math.sin(ph)
-        c12 = e * math.cos(th + ph)
-        out[0, 0] = a1 + e * math.cos(th)
-        out[0, 1] = a1 + a2
-        out[0, 2] = (2.0 * a1 + a2) * c - (phd * v1 + (thd + phd) * v2) * s + c12
-        out[1, 0] = 0.0
-        out[1, 1] = a1 + a2
-        out[1, 2] = thd * v1 * s + a1 * c + c12
+        _paper_phi(q, v, v_r, a_r, self.g / self.r1, out)
 
     def parameters(self, robot: Robot | None = None) -> np.ndarray:
         """The paper's α `(3,)` of `robot` [kg·m²], fitted exactly against Pinocchio's Φ.
@@ -96,3 +85,22 @@ class PaperRegressor(Regressor):
                 f"(fit residual {residual:.2e}); use SlotineLiRegressor"
             )
         return np.asarray(alpha)
+
+
+@jit
+def _paper_phi(
+    q: np.ndarray, v: np.ndarray, v_r: np.ndarray, a_r: np.ndarray, e: float, out: np.ndarray
+) -> None:
+    """Sec. V's Φ `(2, 3)` into `out`; `e = g / r1` [1/s²]."""
+    th, ph = q[0], q[1]
+    thd, phd = v[0], v[1]
+    v1, v2 = v_r[0], v_r[1]
+    a1, a2 = a_r[0], a_r[1]
+    c, s = math.cos(ph), math.sin(ph)
+    c12 = e * math.cos(th + ph)
+    out[0, 0] = a1 + e * math.cos(th)
+    out[0, 1] = a1 + a2
+    out[0, 2] = (2.0 * a1 + a2) * c - (phd * v1 + (thd + phd) * v2) * s + c12
+    out[1, 0] = 0.0
+    out[1, 1] = a1 + a2
+    out[1, 2] = thd * v1 * s + a1 * c + c12

@@ -3,11 +3,16 @@
 `pin.computeJointTorqueRegressor(q, v, a)` gives `Y` with `Y π = M a + C(q, v) v + g`. The
 controller needs `M q̈_r + C(q, q̇) q̇_r + g`, with the measured `q̇` inside `C` and the reference
 `q̇_r` outside. Pinocchio's `C` is Christoffel-consistent, so `c(w) = C(q, w) w` is the quadratic
-form of a symmetric bilinear map `b` with `b(v, w) = C(q, v) w = C(q, w) v`; polarization gives
+form of a symmetric bilinear map `b` with `b(v, w) = C(q, v) w = C(q, w) v`. With
+`c(αv + βw) = α² c(v) + 2αβ b(v, w) + β² c(w)`, two calls are enough:
 
-    Φ(q, q̇, q̇_r, q̈_r) = Y(q, 0, q̈_r) + ¼ [Y(q, q̇ + q̇_r, 0) − Y(q, q̇ − q̇_r, 0)],
+    Φ(q, q̇, q̇_r, q̈_r) = 2 Y(q, κ (q̇ + q̇_r), q̈_r) − Y(q, √2 κ (q̇ − q̇_r), q̈_r),   κ = 1/√8,
 
-gravity cancelling in the bracket: three regressor calls per evaluation.
+since `2 (M a + κ² c(v + w) + g) − (M a + 2κ² c(v − w) + g) = M a + g + 2κ² · 4 b(v, w)` and
+`8κ² = 1`: the squares `c(q̇)`, `c(q̇_r)` cancel, `M q̈_r + g` is counted once. Two regressor
+calls per evaluation (the three-call form `Y(q, 0, q̈_r) + ¼ [Y(q, q̇ + q̇_r, 0) − Y(q, q̇ − q̇_r,
+0)]` costs one more); `tests/test_regressor.py` checks Φ α against `rnea` and the three-call
+form.
 
 Armature (rotor inertia): `pin.rnea` and `pin.crba` add `model.armature·a`, the torque
 regressor does not. Each joint whose armature is nonzero in the robot the regressor is built for
@@ -21,6 +26,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from smc_pin._jit import jit
 from smc_pin.errors import ConfigurationError
 from smc_pin.regressor.base import Regressor
 from smc_pin.regressor.base_parameters import BaseParameters, identify_base_parameters
@@ -29,6 +35,8 @@ from smc_pin.robot import Robot
 __all__ = ["SlotineLiRegressor"]
 
 _BASES = ("standard", "base")
+_KAPPA = 1.0 / np.sqrt(8.0)
+_KAPPA_2 = 0.5  # √2 κ
 
 
 class SlotineLiRegressor(Regressor):
@@ -72,15 +80,15 @@ class SlotineLiRegressor(Regressor):
         self._n_inertial = 10 * robot.n_bodies
         self.armature_joints = np.flatnonzero(np.asarray(robot.model.armature) != 0.0)
         self.n_standard = self._n_inertial + len(self.armature_joints)
-        self._zero = np.zeros(nv)
         self._w_plus = np.empty(nv)
         self._w_minus = np.empty(nv)
         self._std = np.zeros((nv, self.n_standard))
+        self._all_columns = np.arange(self.n_standard)
         self.base_parameters: BaseParameters | None = None
         if basis == "base":
             samples = n_samples if n_samples is not None else max(60, -(-3 * self.n_standard // nv))
             self.base_parameters = self._identify(samples, tolerance, seed)
-            self._columns = self.base_parameters.columns
+            self._columns = np.ascontiguousarray(self.base_parameters.columns, dtype=np.int64)
             self.n_params = self.base_parameters.rank
         else:
             self._columns = np.arange(self.n_standard)
@@ -101,27 +109,33 @@ class SlotineLiRegressor(Regressor):
     def _standard_into(
         self, q: np.ndarray, v: np.ndarray, v_r: np.ndarray, a_r: np.ndarray
     ) -> None:
-        """Fill `self._std` with the standard-basis Φ (three torque-regressor calls)."""
-        model, data, std = self._model, self._data, self._std
-        n = self._n_inertial
-        np.add(v, v_r, out=self._w_plus)
-        np.subtract(v, v_r, out=self._w_minus)
-        std[:, :n] = pin.computeJointTorqueRegressor(model, data, q, self._w_plus, self._zero)
-        std[:, :n] -= pin.computeJointTorqueRegressor(model, data, q, self._w_minus, self._zero)
-        std[:, :n] *= 0.25
-        std[:, :n] += pin.computeJointTorqueRegressor(model, data, q, self._zero, a_r)
-        for k, joint in enumerate(self.armature_joints):
-            std[joint, n + k] = a_r[joint]
+        """Fill `self._std` with the standard-basis Φ (two torque-regressor calls)."""
+        self._into(q, v, v_r, a_r, self._all_columns, self._std)
+
+    def _into(
+        self,
+        q: np.ndarray,
+        v: np.ndarray,
+        v_r: np.ndarray,
+        a_r: np.ndarray,
+        columns: np.ndarray,
+        out: np.ndarray,
+    ) -> None:
+        """The standard-basis columns `columns` of Φ into `out` `(nv, len(columns))`."""
+        _velocities(v, v_r, self._w_plus, self._w_minus)
+        model, data = self._model, self._data
+        plus = pin.computeJointTorqueRegressor(model, data, q, self._w_plus, a_r)
+        minus = pin.computeJointTorqueRegressor(model, data, q, self._w_minus, a_r)
+        _combine(plus, minus, a_r, columns, self.armature_joints, out)
 
     def compute_into(
         self, q: np.ndarray, v: np.ndarray, v_r: np.ndarray, a_r: np.ndarray, out: np.ndarray
     ) -> None:
-        """Write Φ `(nv, n_params)` into `out`, unchecked. Implements eq. (7)."""
-        self._standard_into(q, v, v_r, a_r)
-        if self.basis == "standard":
-            np.copyto(out, self._std)
-        else:
-            np.take(self._std, self._columns, axis=1, out=out)
+        """Write Φ `(nv, n_params)` into `out` (float64, C-contiguous), unchecked.
+
+        Implements eq. (7).
+        """
+        self._into(q, v, v_r, a_r, self._columns, out)
 
     def standard_parameters(self, robot: Robot | None = None) -> np.ndarray:
         """The standard parameters π `(n_standard,)` of `robot` [kg, kg·m, kg·m²].
@@ -172,3 +186,38 @@ class SlotineLiRegressor(Regressor):
                 f"robot {robot.name!r} does not have the kinematic structure of "
                 f"{self.robot.name!r} (joints {self.robot.joint_names})"
             )
+
+
+@jit
+def _velocities(v: np.ndarray, v_r: np.ndarray, w_plus: np.ndarray, w_minus: np.ndarray) -> None:
+    """The two velocities of the two-call form: `κ (q̇ + q̇_r)` and `√2 κ (q̇ − q̇_r)`."""
+    for j in range(v.shape[0]):
+        w_plus[j] = _KAPPA * (v[j] + v_r[j])
+        w_minus[j] = _KAPPA_2 * (v[j] - v_r[j])
+
+
+@jit
+def _combine(
+    plus: np.ndarray,
+    minus: np.ndarray,
+    a_r: np.ndarray,
+    columns: np.ndarray,
+    armature_joints: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """`out[:, c] = 2 Y₊[:, columns[c]] − Y₋[:, columns[c]]`; armature columns `q̈_r,i e_i`.
+
+    Standard columns past the `10·n_bodies` inertial ones are the armatures, in the order of
+    `armature_joints`.
+    """
+    n, n_inertial = plus.shape
+    for c in range(columns.shape[0]):
+        col = columns[c]
+        if col < n_inertial:
+            for j in range(n):
+                out[j, c] = 2.0 * plus[j, col] - minus[j, col]
+        else:
+            for j in range(n):
+                out[j, c] = 0.0
+            joint = armature_joints[col - n_inertial]
+            out[joint, c] = a_r[joint]

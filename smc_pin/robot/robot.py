@@ -11,6 +11,7 @@ import math
 import warnings
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -124,6 +125,16 @@ class Robot:
     def upper_position_limit(self) -> np.ndarray:
         """Upper position limits `(nq,)` [rad or m] (large or +inf where unbounded)."""
         return np.array(self.model.upperPositionLimit, dtype=float)
+
+    @cached_property
+    def vector_space(self) -> bool:
+        """Whether every joint has nq = nv = 1 (revolute, prismatic).
+
+        Then `q ⊕ dq = q + dq` and `q ⊖ q_d = q − q_d` exactly, and the hot paths skip
+        `pin.integrate` and `pin.difference`.
+        """
+        joints = self.model.joints
+        return all(joints[j].nq == 1 and joints[j].nv == 1 for j in range(1, self.model.njoints))
 
     # --- configurations --------------------------------------------------------------------
     def neutral(self) -> np.ndarray:

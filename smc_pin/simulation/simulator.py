@@ -48,11 +48,7 @@ class _Plant:
             self._viscous, self._coulomb = friction.coefficients(robot.nv)
         self.nv = robot.nv
         self._tau = np.empty(robot.nv)
-        # revolute and prismatic joints (nq = nv = 1 each): q ⊕ dq = q + dq exactly
-        self.vector_space = all(
-            robot.model.joints[j].nq == 1 and robot.model.joints[j].nv == 1
-            for j in range(1, robot.model.njoints)
-        )
+        self.vector_space = robot.vector_space  # q ⊕ dq = q + dq exactly
 
     def acceleration(self, t: float, q: np.ndarray, v: np.ndarray, u: np.ndarray) -> np.ndarray:
         """q̈ `(nv,)` [rad/s²] under torque `u`, less friction and disturbance (eq. 15)."""
