@@ -2,10 +2,17 @@
 
 from smc_pin.benchmarks.quality import CONTROLLER_GAINS, QualityRow, control_energy, run_quality
 from smc_pin.benchmarks.report import machine_description, run_bench
-from smc_pin.benchmarks.timing import TimingRow, serial_chain, time_robot
+from smc_pin.benchmarks.timing import (
+    TIMING_TARGETS,
+    TimingRow,
+    serial_chain,
+    time_robot,
+    timing_targets,
+)
 
 __all__ = [
     "CONTROLLER_GAINS",
+    "TIMING_TARGETS",
     "QualityRow",
     "TimingRow",
     "control_energy",
@@ -14,4 +21,5 @@ __all__ = [
     "run_quality",
     "serial_chain",
     "time_robot",
+    "timing_targets",
 ]

@@ -20,6 +20,7 @@ from smc_pin.benchmarks.timing import (
     serial_chain,
     simulator_real_time_factor,
     time_robot,
+    timing_targets,
     wall_time_paper,
 )
 from smc_pin.robot import load_robot
@@ -81,6 +82,7 @@ def run_bench(
         "timing": [t.as_dict() for t in timing],
         "simulator_real_time_factor": rtf,
         "paper_all_wall_s": paper_wall,
+        "targets": timing_targets(timing, paper_wall),
         "gains": CONTROLLER_GAINS,
         "elapsed_s": time.perf_counter() - start,
     }
@@ -190,8 +192,23 @@ def _markdown(
         "",
         "## Timing",
         "",
-        "Per call, in one process, interleaved rounds; ratio = median ÷ median of the three "
-        "`computeJointTorqueRegressor` calls Φ needs. Steps include input checks.",
+        "Per call, in one process, interleaved rounds; ratio = median ÷ median of three "
+        "`computeJointTorqueRegressor` calls (the polarization's count, the reference of the "
+        "targets); the step itself makes two (docs/regressor.md), timed as "
+        "`2 x computeJointTorqueRegressor`. Steps include input checks. The arithmetic of a "
+        "step is compiled (numba, `smc_pin/_jit.py`); the rest is Pinocchio and the Python "
+        "calls between.",
+        "",
+        "Targets:",
+        "",
+        "| target | measured | met |",
+        "| --- | --- | --- |",
+    ]
+    lines += [
+        f"| {t['target']} | {t['measured']} | {'yes' if t['met'] else 'no'} |"
+        for t in report["targets"]
+    ]
+    lines += [
         "",
         "| robot | nv | operation | median [µs] | p99 [µs] | ratio |",
         "| --- | --- | --- | --- | --- | --- |",

@@ -32,12 +32,30 @@ from smc_pin.simulation import simulate
 from smc_pin.trajectories import SinusoidTrajectory, frame_pose
 
 __all__ = [
+    "REFERENCE",
+    "TIMING_TARGETS",
     "TimingRow",
     "serial_chain",
     "simulator_real_time_factor",
     "time_robot",
+    "timing_targets",
     "wall_time_paper",
 ]
+
+
+REFERENCE = "3 x computeJointTorqueRegressor"
+"""The operation every ratio is taken against (the issue's reference: Φ by polarization)."""
+
+TIMING_TARGETS: dict[str, float] = {
+    "JointSMC step (base)": 1.5,
+    "JointSMC step (standard)": 1.5,
+    "CartesianSMC step (pose)": 2.5,
+    "CartesianSMC.auto step (pose)": 2.5,
+}
+"""Largest ratio (step ÷ `REFERENCE`) aimed at on 7-joint arms; `JointSMC.auto` has none."""
+
+PAPER_TARGET_S = 10.0
+"""Wall time aimed at for `smc-pin paper --case all` on a 2-core machine [s]."""
 
 
 @dataclass(frozen=True)
@@ -126,10 +144,15 @@ def time_robot(robot: Robot, repeats: int = 2000, controllers: bool = True) -> l
     v, a = rng.standard_normal((2, robot.nv))
     zero = np.zeros(robot.nv)
     calls: dict[str, Callable[[], Any]] = {
-        "3 x computeJointTorqueRegressor": lambda: (
+        REFERENCE: lambda: (
             pin.computeJointTorqueRegressor(model, data, q, v, zero),
             pin.computeJointTorqueRegressor(model, data, q, v, zero),
             pin.computeJointTorqueRegressor(model, data, q, zero, a),
+        ),
+        # what the step calls since Φ is folded into two calls (docs/regressor.md)
+        "2 x computeJointTorqueRegressor": lambda: (
+            pin.computeJointTorqueRegressor(model, data, q, v, a),
+            pin.computeJointTorqueRegressor(model, data, q, v, a),
         ),
         "rnea": lambda: pin.rnea(model, data, q, v, a),
         "aba": lambda: pin.aba(model, data, q, v, a),
@@ -159,10 +182,12 @@ def time_robot(robot: Robot, repeats: int = 2000, controllers: bool = True) -> l
             calls[name] = _stepper(ctrl, q, v, q_d, a)
         cart = CartesianSMC.auto(base, frame, "pose", 1e-3)
         calls["CartesianSMC.auto step (pose)"] = lambda: cart.step(q, v, pose, twist, twist, 1e-3)
+        plain_cart = CartesianSMC(base, frame, "pose", **plain)
+        calls["CartesianSMC step (pose)"] = lambda: plain_cart.step(q, v, pose, twist, twist, 1e-3)
         tct = TaskComputedTorque(robot, frame, "pose", Kp=100.0, Kd=20.0)
         calls["TaskComputedTorque step (pose)"] = lambda: tct.step(q, v, pose, twist, twist, 1e-3)
     times = _time(calls, repeats)
-    reference = float(np.median(times["3 x computeJointTorqueRegressor"]))
+    reference = float(np.median(times[REFERENCE]))
     return [
         TimingRow(
             robot.name,
@@ -209,3 +234,49 @@ def wall_time_paper() -> float:
             capture_output=True,
         )
         return time.perf_counter() - start
+
+
+def timing_targets(timing: list[TimingRow], paper_wall_s: float | None) -> list[dict[str, Any]]:
+    """Each timing target with what was measured: `target`, `measured`, `met` (JSON-friendly).
+
+    Step targets are checked on every 7-joint robot timed; the growth target compares the
+    step's cost between the smallest and the largest synthetic chain with the regressor's.
+    """
+    out: list[dict[str, Any]] = []
+    for row in timing:
+        limit = TIMING_TARGETS.get(row.operation)
+        if limit is not None and row.nv == 7 and not row.robot.startswith("chain"):
+            out.append(
+                {
+                    "target": f"{row.operation} on {row.robot} <= {limit:g} x {REFERENCE}",
+                    "measured": round(row.ratio, 2),
+                    "met": row.ratio <= limit,
+                }
+            )
+    chain_rows = {(r.nv, r.operation): r.median_us for r in timing if r.robot.startswith("chain")}
+    chains = sorted({nv for nv, _ in chain_rows})
+    if len(chains) >= 2:
+        lo, hi = chains[0], chains[-1]
+
+        def median(nv: int, op: str) -> float:
+            return chain_rows[(nv, op)]
+
+        for op in ("JointSMC step (base)", "CartesianSMC.auto step (pose)"):
+            step_growth = median(hi, op) / median(lo, op)
+            reg_growth = median(hi, REFERENCE) / median(lo, REFERENCE)
+            out.append(
+                {
+                    "target": f"{op}: growth chain{lo} -> chain{hi} <= the regressor's",
+                    "measured": f"{step_growth:.1f}x vs {reg_growth:.1f}x",
+                    "met": step_growth <= reg_growth,
+                }
+            )
+    if paper_wall_s is not None:
+        out.append(
+            {
+                "target": f"smc-pin paper --case all <= {PAPER_TARGET_S:g} s wall",
+                "measured": f"{paper_wall_s:.1f} s",
+                "met": paper_wall_s <= PAPER_TARGET_S,
+            }
+        )
+    return out

@@ -6,7 +6,7 @@ import argparse
 import json
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any
 
@@ -59,12 +59,17 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     parser.set_defaults(func=run)
 
 
-def _run_one(args: tuple[str, str, float, Path]) -> tuple[str, SimulationResult, list[Path]]:
-    """Simulate one case, save its `.npz` and draw its figures (in a worker process)."""
+def _simulate_one(args: tuple[str, str, float, Path]) -> tuple[str, SimulationResult]:
+    """Simulate one case and save its `.npz` (in a worker process)."""
     name, regressor, duration, out = args
     result = run_paper_case(name, regressor, duration=duration)
     result.save(out / f"{name}.npz")
-    return name, result, paper_figures({name: result}, out)
+    return name, result
+
+
+def _draw(names: tuple[str, ...], out: Path) -> list[Path]:
+    """The paper's figures of these cases, from their saved `.npz` (in a worker process)."""
+    return paper_figures({name: SimulationResult.load(out / f"{name}.npz") for name in names}, out)
 
 
 def format_table(metrics: dict[str, dict[str, Any]]) -> str:
@@ -97,26 +102,37 @@ def run(args: argparse.Namespace) -> int:
     figures: list[Path] = []
     bar = tqdm(total=len(work), desc="paper cases", unit="case", disable=args.quiet)
     jobs = max(1, min(int(args.jobs), len(work)))
+    # figures are tasks of their own, queued as each case ends: the workers stay busy until
+    # the last figure (a case's run and its figures in one task left one worker idle)
+    drawings = [(name,) for name in names] + [("robust", "plain_friction")]
     try:
         if jobs == 1:
             for item in work:
-                name, result, drawn = _run_one(item)
-                results[name], figures = result, figures + drawn
+                name, result = _simulate_one(item)
+                results[name] = result
                 bar.update(1)
+            for group in drawings:
+                if set(group) <= set(results):
+                    figures += _draw(group, out)
         else:
             with ProcessPoolExecutor(max_workers=jobs) as pool:
-                for name, result, drawn in pool.map(_run_one, work):
-                    results[name], figures = result, figures + drawn
+                pending = [pool.submit(_simulate_one, item) for item in work]
+                drawn = []
+                for done in as_completed(pending):
+                    name, result = done.result()
+                    results[name] = result
                     bar.update(1)
+                    for group in drawings:
+                        if name in group and set(group) <= set(results):
+                            drawn.append(pool.submit(_draw, group, out))
+                for future in drawn:
+                    figures += future.result()
     finally:
         bar.close()
+    results = {name: results[name] for name in names}  # in the order of the cases
     t_after = min(5.0, 0.5 * float(args.duration))  # shorter runs (CI) use their second half
     metrics = {name: paper_metrics(results[name], t_after) for name in names}
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
-    pair: dict[str, SimulationResult] = {
-        k: results[k] for k in ("robust", "plain_friction") if k in results
-    }
-    figures += paper_figures(pair, out)  # the robust-vs-plain comparison needs both runs
     shown = "nominal" if "nominal" in results else names[0]
     html = show_run(args, load_robot("su_leung_2link"), results[shown], out / "paper.html")
     print(format_table(metrics))

@@ -21,13 +21,15 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+import pinocchio as pin
 
+from smc_pin._jit import jit
 from smc_pin._validation import as_gain_matrix, as_vector, check_dt
 from smc_pin.controllers.base import TaskController
 from smc_pin.controllers.law import RobustGains
 from smc_pin.controllers.smc_base import SlidingModeController
-from smc_pin.controllers.task_space import TaskSpace
-from smc_pin.errors import ConfigurationError
+from smc_pin.controllers.task_space import TaskSpace, _damped_inverse, _task_error
+from smc_pin.errors import ConfigurationError, InputError
 from smc_pin.regressor import Regressor, SlotineLiRegressor
 from smc_pin.robot import Robot
 
@@ -117,10 +119,17 @@ class CartesianSMC(SlidingModeController, TaskController):
             posture_gain=posture_gain,
         )
         self.Lambda = as_gain_matrix(Lambda, self.task.dim, "Lambda")
-        k = self.task.dim
-        self._xdot_err = np.zeros(k)
-        self._xdot_r = np.zeros(k)
-        self._xddot_r = np.zeros(k)
+        task = self.task
+        # the kernel's arrays: q̇_r, q̈_r, s (views below); x̃, ẋ̃, scratch; constants; flags
+        self._refs = np.zeros((3, self.nv))
+        self._v_r, self._a_r, self._s = self._refs
+        self._task_rows = np.zeros((3, task.dim))
+        self.task.error = self._task_rows[0]
+        self._consts = np.array([task.singular_threshold, task.max_damping, task.posture_gain])
+        self._flags = np.array(
+            [task.mode == "pose", task.redundant, self.robot.vector_space], dtype=np.int64
+        )
+        self._info = np.zeros(2)
 
     @classmethod
     def auto(
@@ -233,20 +242,136 @@ class CartesianSMC(SlidingModeController, TaskController):
         Raises:
             InputError: on a wrong shape, a NaN or Inf, a non-rotation, or `dt <= 0`.
         """
-        qa = as_vector(q, self.nq, "q")
-        va = as_vector(v, self.nv, "v")
-        target, xd_dot, xd_ddot = self.task.reference(x_d, xdot_d, xddot_d)
+        qa = as_vector(q, self.nq, "q", finite=False)
+        va = as_vector(v, self.nv, "v", finite=False)
+        task = self.task
+        target, xd_dot, xd_ddot = task.reference(x_d, xdot_d, xddot_d, finite=False)
         h = check_dt(dt)
-        J, dJ = self.task.kinematics(qa, va, target)  # x̃ = x − x_d in task.error
-        np.subtract(J @ va, xd_dot, out=self._xdot_err)  # ẋ̃ = J q̇ − ẋ_d
-        np.subtract(xd_dot, self.Lambda @ self.task.error, out=self._xdot_r)  # ẋ_d − Λ x̃
-        np.subtract(xd_ddot, self.Lambda @ self._xdot_err, out=self._xddot_r)  # ẍ_d − Λ ẋ̃
-        pinv, null = self.task.inverse(J)
-        self._v_r[:] = pinv @ self._xdot_r  # (34)
-        self._a_r[:] = pinv @ (self._xddot_r - dJ @ self._v_r)  # (35)
-        if null is not None:
-            dv, da = self.task.posture_terms(qa, va, null)
-            self._v_r += dv
-            self._a_r += da
-        np.subtract(va, self._v_r, out=self._s)  # s = q̇ − q̇_r (36)
+        J, dJ, placement = task.jacobians(qa, va)
+        redundant = task.redundant
+        fresh_posture = redundant and task.posture is None  # taken from q once q is checked
+        posture = qa if task.posture is None else task.posture
+        if redundant and not self.robot.vector_space:
+            task.posture_error[:] = pin.difference(self.robot.model, posture, qa)
+        bad = _cartesian_reference(
+            qa, va, xd_dot, xd_ddot, task.target_array(target), placement, J, dJ, task.rows,
+            self.Lambda, posture, self._consts, self._flags, self._task_rows, task._pinv,
+            task._null, task._svd_work, self._refs, task.posture_error, self._info,
+        )  # fmt: skip
+        if bad >= 0:
+            names = ("q", "v", "xdot_d", "xddot_d", "x_d")
+            if bad == 5:
+                raise InputError("the rotation of x_d is not a rotation matrix")
+            raise InputError(f"{names[bad]} must be finite")
+        if fresh_posture:
+            task.posture = qa.copy()
+        task.sigma_min, task.damping = float(self._info[0]), float(self._info[1])
         return self._apply_law(qa, va, h)  # (8)-(10)
+
+
+@jit
+def _cartesian_reference(
+    q: np.ndarray,
+    v: np.ndarray,
+    xd_dot: np.ndarray,
+    xd_ddot: np.ndarray,
+    target: np.ndarray,
+    placement: np.ndarray,
+    J: np.ndarray,
+    dJ: np.ndarray,
+    rows: np.ndarray,
+    Lambda: np.ndarray,
+    posture: np.ndarray,
+    consts: np.ndarray,
+    flags: np.ndarray,
+    task_rows: np.ndarray,
+    pinv: np.ndarray,
+    null: np.ndarray,
+    work: np.ndarray,
+    refs: np.ndarray,
+    posture_error: np.ndarray,
+    info: np.ndarray,
+) -> int:
+    """Eqs. (34)–(36) with the null-space posture: `q̇_r`, `q̈_r`, `s` into `refs (3, nv)`.
+
+    First checks every input (finite; a pose target's rotation orthonormal to 1e-6 with
+    det > 0) and returns the index of the first bad one (0 q, 1 v, 2 ẋ_d, 3 ẍ_d, 4 x_d,
+    5 x_d's rotation) before writing anything; −1 when done. `task_rows (3, k)` receives
+    `x̃`, `ẋ̃` and scratch, `info` `(σ_min, λ)`.
+    """
+    for idx, arr in enumerate((q, v, xd_dot, xd_ddot)):
+        for x in arr:
+            if not np.isfinite(x):
+                return idx
+    pose = flags[_POSE] == 1
+    for x in target.ravel():
+        if not np.isfinite(x):
+            return 4
+    if pose:
+        for i in range(3):
+            for j in range(3):
+                dot = 0.0
+                for c in range(3):
+                    dot += target[c, i] * target[c, j]
+                if abs(dot - (1.0 if i == j else 0.0)) > 1e-6:
+                    return 5
+        R = target[:3, :3]
+        det = (
+            R[0, 0] * (R[1, 1] * R[2, 2] - R[1, 2] * R[2, 1])
+            - R[0, 1] * (R[1, 0] * R[2, 2] - R[1, 2] * R[2, 0])
+            + R[0, 2] * (R[1, 0] * R[2, 1] - R[1, 1] * R[2, 0])
+        )
+        if det < 0.0:
+            return 5
+    k, nv = J.shape
+    error, xdot_err, x_r = task_rows[0], task_rows[1], task_rows[2]
+    v_r, a_r, s = refs[0], refs[1], refs[2]
+    _task_error(placement, target, rows, pose, error)  # x̃ = x − x_d
+    for i in range(k):
+        acc = 0.0
+        for j in range(nv):
+            acc += J[i, j] * v[j]
+        xdot_err[i] = acc - xd_dot[i]  # ẋ̃ = J q̇ − ẋ_d
+    for i in range(k):
+        acc = 0.0
+        for c in range(k):
+            acc += Lambda[i, c] * error[c]
+        x_r[i] = xd_dot[i] - acc  # ẋ_d − Λ x̃
+    info[0], info[1] = _damped_inverse(J, consts[_EPS], consts[_LAM_MAX], pinv, null, work)
+    for j in range(nv):  # (34) q̇_r = J⁺ (ẋ_d − Λ x̃)
+        acc = 0.0
+        for i in range(k):
+            acc += pinv[j, i] * x_r[i]
+        v_r[j] = acc
+    redundant = flags[_REDUNDANT] == 1
+    if redundant:
+        if flags[_VECTOR_SPACE] == 1:
+            for j in range(nv):
+                posture_error[j] = q[j] - posture[j]  # q ⊖ q_p
+        gain = consts[_POSTURE_GAIN]
+        for j in range(nv):  # q̇_r −= k_n N (q ⊖ q_p)
+            acc = 0.0
+            for c in range(nv):
+                acc += null[j, c] * posture_error[c]
+            v_r[j] -= gain * acc
+    for i in range(k):  # ẍ_d − Λ ẋ̃ − J̇ q̇_r
+        acc = 0.0
+        for c in range(k):
+            acc += Lambda[i, c] * xdot_err[c]
+        for j in range(nv):
+            acc += dJ[i, j] * v_r[j]
+        x_r[i] = xd_ddot[i] - acc
+    for j in range(nv):  # (35) q̈_r = J⁺ (ẍ_d − Λ ẋ̃ − J̇ q̇_r) [− k_n N q̇]
+        acc = 0.0
+        for i in range(k):
+            acc += pinv[j, i] * x_r[i]
+        if redundant:
+            for c in range(nv):
+                acc -= consts[_POSTURE_GAIN] * null[j, c] * v[c]
+        a_r[j] = acc
+        s[j] = v[j] - v_r[j]  # (36) s = q̇ − q̇_r
+    return -1
+
+
+_EPS, _LAM_MAX, _POSTURE_GAIN = range(3)
+_POSE, _REDUNDANT, _VECTOR_SPACE = range(3)

@@ -411,22 +411,23 @@ def _torque_kernel(
     layer = flags[_HAS_LAYER] == 1
     robust = flags[_ROBUST] == 1
 
-    for i in range(m):  # y = Φᵀ s
-        acc = 0.0
-        for j in range(n):
-            acc += Phi[j, i] * s[j]
-        y[i] = acc
+    # inner loops run along the rows of Φ (contiguous): they vectorize
+    y[:] = 0.0
+    for j in range(n):  # y = Φᵀ s
+        for i in range(m):
+            y[i] += Phi[j, i] * s[j]
     if layer:
         for j in range(n):  # s_φ = s − φ sat(s/φ)
             sat_s[j] = min(1.0, max(-1.0, s[j] / phi[j]))
             s_phi[j] = s[j] - phi[j] * sat_s[j]
-        for i in range(m):  # ε_i = Σ_j φ_j abs(Φ_ji)
-            acc = 0.0
-            for j in range(n):
-                acc += phi[j] * abs(Phi[j, i])
-            eps[i] = max(acc, 1e-300)
+        eps[:] = 0.0
+        for j in range(n):  # ε_i = Σ_j φ_j abs(Φ_ji)
+            for i in range(m):
+                eps[i] += phi[j] * abs(Phi[j, i])
+        for i in range(m):
+            eps[i] = max(eps[i], 1e-300)
         if flags[_WIDEN] == 1:
-            _widen_layer(Phi, eta, eps, mats[_L_INV], mats[_GAIN], work, scalars[_BANDWIDTH])
+            _widen_layer(Phi, eta, eps, mats[_L_INV], mats[_GAIN], work, scalars[_BANDWIDTH], w)
         for i in range(m):
             w[i] = min(1.0, max(-1.0, y[i] / eps[i]))
         s_fb = s_phi
@@ -468,14 +469,15 @@ def _torque_kernel(
     # adaptation: η̂̇ = Γ abs(Φᵀ s_fb) [− leakage (η̂ − η̂0)], σ̂̇0 = ζ0 ‖s_fb‖², σ̂̇1 = ζ1 ‖s_fb‖
     gamma, eta0, rate = per_param[_GAMMA], per_param[_ETA0], per_param[_RATE]
     leakage = scalars[_LEAKAGE]
+    if layer:  # rate holds Φᵀ s_φ first
+        rate[:] = 0.0
+        for j in range(n):
+            for i in range(m):
+                rate[i] += Phi[j, i] * s_fb[j]
+    else:
+        rate[:] = y
     for i in range(m):
-        if layer:
-            acc = 0.0
-            for j in range(n):
-                acc += Phi[j, i] * s_fb[j]
-        else:
-            acc = y[i]
-        rate[i] = gamma[i] * abs(acc) - leakage * (eta[i] - eta0[i])
+        rate[i] = gamma[i] * abs(rate[i]) - leakage * (eta[i] - eta0[i])
     cap = flags[_HAS_ETA_MAX] == 1
     eta_max = per_param[_ETA_MAX]
     for i in range(m):
@@ -502,6 +504,7 @@ def _widen_layer(
     gain: np.ndarray,
     w_phi: np.ndarray,
     bandwidth: float,
+    ratio: np.ndarray,
 ) -> None:
     """Widen ε so that the switching term's gain in s stays within the rate's bandwidth.
 
@@ -509,21 +512,23 @@ def _widen_layer(
     `G = Σ_i (η̂_i / ε_i) Φ_i Φ_iᵀ`. With `M = L Lᵀ`, the Frobenius norm of
     `L⁻¹ G L⁻ᵀ = W diag(η̂ / ε) Wᵀ` (`W = L⁻¹ Φ`) bounds the largest eigenvalue of `M⁻¹ G`,
     the bandwidth the switching term adds [1/s]. When it exceeds `bandwidth`, every ε_i is
-    scaled up by the same factor so that it does not.
+    scaled up by the same factor so that it does not. `w_phi (nv, m)`, `gain (nv, nv)` and
+    `ratio (m,)` are scratch.
     """
     n, m = Phi.shape
-    for j in range(n):  # W = L⁻¹ Φ (L⁻¹ lower triangular)
-        for i in range(m):
-            acc = 0.0
-            for k in range(j + 1):
-                acc += l_inv[j, k] * Phi[k, i]
-            w_phi[j, i] = acc
+    for i in range(m):
+        ratio[i] = eta[i] / eps[i]
+    w_phi[:] = 0.0
+    for j in range(n):  # W = L⁻¹ Φ (L⁻¹ lower triangular), rows of Φ innermost
+        for k in range(j + 1):
+            for i in range(m):
+                w_phi[j, i] += l_inv[j, k] * Phi[k, i]
     total_sq = 0.0
     for a in range(n):  # ‖W diag(η̂/ε) Wᵀ‖_F², symmetric: each pair once
         for b in range(a, n):
             acc = 0.0
             for i in range(m):
-                acc += w_phi[a, i] * w_phi[b, i] * (eta[i] / eps[i])
+                acc += w_phi[a, i] * w_phi[b, i] * ratio[i]
             gain[a, b] = acc
             total_sq += acc * acc if a == b else 2.0 * acc * acc
     total = np.sqrt(total_sq)

@@ -7,7 +7,9 @@ the SO(3) log, exact at zero error). `J` and `J̇` are Pinocchio's frame Jacobia
 variation in LOCAL_WORLD_ALIGNED (`J̇` is the time derivative of that `J`, so `J q̈ + J̇ q̇` is
 the classical acceleration).
 
-`J⁺`: from the SVD `J = U Σ Vᵀ`, `J⁺ = V diag(σ_i / (σ_i² + λ²)) Uᵀ` with the damping
+`J⁺`: from the SVD `J = U Σ Vᵀ` (one-sided Jacobi, `_svd`: singular values to full relative
+accuracy, so an exact singularity reads as σ_min ≈ 1e-16, not the 1e-8 of an eigen-solver
+on `J Jᵀ`), `J⁺ = V diag(σ_i / (σ_i² + λ²)) Uᵀ` with the damping
 `λ² = λ_max² (1 − (σ_min / ε)²)` when `σ_min < ε`, else 0. Away from singularities this is the
 exact inverse (square `J`) or the pseudo-inverse (redundant arms); near one, the gain
 `σ / (σ² + λ²)` stays below `1 / ε` when `λ_max ≥ ε / √2` (the default `λ_max = ε`), and below
@@ -26,11 +28,12 @@ import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
+from smc_pin._jit import jit
 from smc_pin._validation import as_vector
 from smc_pin.errors import ConfigurationError, InputError
 from smc_pin.robot import Robot
 
-__all__ = ["TASK_MODES", "TaskSpace", "as_pose"]
+__all__ = ["TASK_MODES", "TaskSpace", "as_pose", "log3"]
 
 TASK_MODES = ("position", "pose")
 _WORLD = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -105,7 +108,7 @@ class TaskSpace:
             if not chosen or len(set(chosen)) != len(chosen) or not set(chosen) <= {0, 1, 2}:
                 raise ConfigurationError(f"axes must be distinct indices among 0, 1, 2, got {axes}")
             rows = np.array(chosen)
-        self.rows = rows
+        self.rows = np.ascontiguousarray(rows, dtype=np.int64)
         self.dim = int(rows.size)
         for name, value in (
             ("singular_threshold", singular_threshold),
@@ -127,6 +130,11 @@ class TaskSpace:
         self._fk_data = robot.model.createData()
         self.error = np.zeros(self.dim)
         self.posture_error = np.zeros(robot.nv)
+        nv, k = robot.nv, self.dim
+        r = min(nv, k)
+        self._pinv = np.zeros((nv, k))
+        self._null = np.zeros((nv, nv))
+        self._svd_work = np.zeros((max(nv, k) + r + 1, r))
         self.sigma_min = np.inf
         self.damping = 0.0
         self.reset()
@@ -139,7 +147,7 @@ class TaskSpace:
 
     # --- references ------------------------------------------------------------------------
     def reference(
-        self, x_d: Any, xdot_d: npt.ArrayLike, xddot_d: npt.ArrayLike
+        self, x_d: Any, xdot_d: npt.ArrayLike, xddot_d: npt.ArrayLike, *, finite: bool = True
     ) -> tuple[pin.SE3 | np.ndarray, np.ndarray, np.ndarray]:
         """Check and convert the desired pose or point, velocity and acceleration.
 
@@ -147,18 +155,32 @@ class TaskSpace:
         `(k,)`, `(3,)` or `(6,)` rates (linear part used); pose mode takes a `pin.SE3` or a
         4×4 matrix and `(6,)` rates (linear, angular), LOCAL_WORLD_ALIGNED.
 
+        `finite=False` checks shapes only and gives a pose as its 4×4 matrix: for a caller
+        whose kernel checks the values (finite, rotation) itself before any state changes.
+
         Raises:
             InputError: on a wrong shape, a NaN or Inf, or a non-rotation.
         """
         if self.mode == "pose":
-            return as_pose(x_d), as_vector(xdot_d, 6, "xdot_d"), as_vector(xddot_d, 6, "xddot_d")
+            rates = as_vector(xdot_d, 6, "xdot_d", finite=finite)
+            accel = as_vector(xddot_d, 6, "xddot_d", finite=finite)
+            if finite:
+                return as_pose(x_d), rates, accel
+            if isinstance(x_d, pin.SE3):
+                return np.ascontiguousarray(x_d.homogeneous), rates, accel
+            if type(x_d) is np.ndarray and x_d.shape == (4, 4) and x_d.dtype == np.float64:
+                return np.ascontiguousarray(x_d), rates, accel
+            return self.target_array(as_pose(x_d)), rates, accel
         if isinstance(x_d, pin.SE3) or np.shape(x_d) == (4, 4):
             point = np.asarray(as_pose(x_d).translation)[self.rows]
         else:
-            point = self._vector(x_d, "x_d", twist=False)
-        return point, self._vector(xdot_d, "xdot_d"), self._vector(xddot_d, "xddot_d")
+            point = self._vector(x_d, "x_d", twist=False, finite=finite)
+        rates = self._vector(xdot_d, "xdot_d", finite=finite)
+        return point, rates, self._vector(xddot_d, "xddot_d", finite=finite)
 
-    def _vector(self, value: Any, name: str, *, twist: bool = True) -> np.ndarray:
+    def _vector(
+        self, value: Any, name: str, *, twist: bool = True, finite: bool = True
+    ) -> np.ndarray:
         """A task-space vector `(k,)`; a `(3,)` point or `(6,)` twist is reduced to the rows."""
         try:
             arr = np.asarray(value, dtype=float)
@@ -167,35 +189,45 @@ class TaskSpace:
         full = ((3,), (6,)) if twist else ((3,),)
         if arr.shape in full and arr.shape != (self.dim,):
             arr = arr[self.rows]
-        return as_vector(arr, self.dim, name)
+        return as_vector(arr, self.dim, name, finite=finite)
 
     # --- kinematics ------------------------------------------------------------------------
+    def target_array(self, target: pin.SE3 | np.ndarray) -> np.ndarray:
+        """The target as the kernels take it: a 4×4 homogeneous matrix (pose) or `(1, k)`."""
+        if isinstance(target, pin.SE3):
+            return np.ascontiguousarray(target.homogeneous)
+        return target.reshape(1, -1) if target.ndim == 1 else target
+
+    def jacobians(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """`J (k, nv)`, `J̇ (k, nv)` (LOCAL_WORLD_ALIGNED) and the frame's 4×4 placement."""
+        model, data, fid = self._model, self._data, self.frame_id
+        pin.computeJointJacobiansTimeVariation(model, data, q, v)
+        pin.updateFramePlacement(model, data, fid)
+        J = pin.getFrameJacobian(model, data, fid, _WORLD)
+        dJ = pin.getFrameJacobianTimeVariation(model, data, fid, _WORLD)
+        if self.mode == "position":
+            J, dJ = J[self.rows], dJ[self.rows]
+        return J, dJ, data.oMf[fid].homogeneous
+
     def kinematics(
         self, q: np.ndarray, v: np.ndarray, target: pin.SE3 | np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
         """`J (k, nv)` and `J̇ (k, nv)` at `(q, q̇)`, LOCAL_WORLD_ALIGNED; sets `error = x − x_d`."""
-        model, data, fid = self._model, self._data, self.frame_id
-        pin.computeJointJacobiansTimeVariation(model, data, q, v)
-        pin.updateFramePlacement(model, data, fid)
-        J = pin.getFrameJacobian(model, data, fid, _WORLD)[self.rows]
-        dJ = pin.getFrameJacobianTimeVariation(model, data, fid, _WORLD)[self.rows]
-        self.error[:] = self._error(data.oMf[fid], target)
+        J, dJ, placement = self.jacobians(q, v)
+        _task_error(
+            placement, self.target_array(target), self.rows, self.mode == "pose", self.error
+        )
         return J, dJ
-
-    def _error(self, placement: pin.SE3, target: pin.SE3 | np.ndarray) -> np.ndarray:
-        if isinstance(target, pin.SE3):
-            err = np.empty(6)
-            err[:3] = placement.translation - target.translation
-            err[3:] = pin.log3(placement.rotation @ target.rotation.T)
-            return err
-        return np.asarray(np.asarray(placement.translation)[self.rows] - target)
 
     def error_at(self, q: npt.ArrayLike, x_d: Any) -> np.ndarray:
         """The task error `(k,)` at configuration `q` against `x_d`, leaving the state alone."""
         qa = as_vector(q, self.robot.nq, "q")
         target, _, _ = self.reference(x_d, np.zeros(6), np.zeros(6))
         pin.framesForwardKinematics(self._model, self._fk_data, qa)
-        return self._error(self._fk_data.oMf[self.frame_id], target)
+        out = np.empty(self.dim)
+        placement = self._fk_data.oMf[self.frame_id].homogeneous
+        _task_error(placement, self.target_array(target), self.rows, self.mode == "pose", out)
+        return out
 
     def frame_position(self, q: npt.ArrayLike) -> np.ndarray:
         """World position `(3,)` [m] of the frame at `q`."""
@@ -217,24 +249,182 @@ class TaskSpace:
         return float(1.0 / (2.0 * lam * np.sqrt(1.0 - (lam / eps) ** 2)))
 
     def inverse(self, J: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
-        """The damped inverse `J⁺ (nv, k)` and, on a redundant task, the projector `N`."""
-        u, sv, vt = np.linalg.svd(J, full_matrices=False)
-        smallest = float(sv[-1])
-        eps = self.singular_threshold
-        damping_sq = self.max_damping**2 * (1.0 - (smallest / eps) ** 2) if smallest < eps else 0.0
-        self.sigma_min = smallest
-        self.damping = float(np.sqrt(damping_sq))
-        pinv = (vt.T * (sv / (sv * sv + damping_sq))) @ u.T
-        if not self.redundant:
-            return pinv, None
-        return pinv, np.eye(self.robot.nv) - vt.T @ vt
+        """The damped inverse `J⁺ (nv, k)` and, on a redundant task, the projector `N`.
+
+        The returned arrays are reused by the next call.
+        """
+        J = np.ascontiguousarray(J, dtype=float)
+        self.sigma_min, self.damping = _damped_inverse(
+            J, self.singular_threshold, self.max_damping, self._pinv, self._null, self._svd_work
+        )
+        return self._pinv, (self._null if self.redundant else None)
+
+    def posture_error_into(self, q: np.ndarray) -> np.ndarray:
+        """`q ⊖ q_p` into `posture_error` (the posture is taken from `q` when unset)."""
+        if self.posture is None:
+            self.posture = q.copy()
+        if self.robot.vector_space:
+            np.subtract(q, self.posture, out=self.posture_error)
+        else:
+            self.posture_error[:] = pin.difference(self._model, self.posture, q)
+        return self.posture_error
 
     def posture_terms(
         self, q: np.ndarray, v: np.ndarray, null: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
         """The null-space posture terms `(−k_n N (q ⊖ q_p), −k_n N q̇)`, each `(nv,)`."""
-        if self.posture is None:
-            self.posture = q.copy()
-        self.posture_error[:] = pin.difference(self._model, self.posture, q)
+        error = self.posture_error_into(q)
         gain = self.posture_gain
-        return -gain * (null @ self.posture_error), -gain * (null @ v)
+        return -gain * (null @ error), -gain * (null @ v)
+
+
+# --- kernels -------------------------------------------------------------------------------
+@jit
+def log3(R: np.ndarray, out: np.ndarray) -> None:
+    """The SO(3) logarithm `(3,)` [rad] of the rotation `R` `(3, 3)`, into `out`.
+
+    `θ = atan2(‖w‖, (tr R − 1)/2)` with `w = vee(R − Rᵀ)/2 = sin θ · axis` is accurate over
+    `[0, π]`; the axis is `w / ‖w‖`, except near π (where `w` vanishes) from the symmetric
+    part `(R + Rᵀ)/2 − cos θ I = (1 − cos θ) a aᵀ`, its sign taken from `w`.
+    """
+    wx = 0.5 * (R[2, 1] - R[1, 2])
+    wy = 0.5 * (R[0, 2] - R[2, 0])
+    wz = 0.5 * (R[1, 0] - R[0, 1])
+    sin_t = np.sqrt(wx * wx + wy * wy + wz * wz)
+    cos_t = 0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1.0)
+    theta = np.arctan2(sin_t, cos_t)
+    if cos_t > -0.9:  # θ < 154°: w / sin θ is accurate (θ / sin θ → 1 as θ → 0)
+        scale = 1.0 + theta * theta / 6.0 if sin_t < 1e-8 else theta / sin_t
+        out[0], out[1], out[2] = scale * wx, scale * wy, scale * wz
+        return
+    one_minus = 1.0 - cos_t
+    best = 0
+    for i in range(1, 3):
+        if R[i, i] > R[best, best]:
+            best = i
+    axis = np.empty(3)
+    for i in range(3):
+        axis[i] = 0.5 * (R[i, best] + R[best, i]) / one_minus
+    axis[best] = (R[best, best] - cos_t) / one_minus
+    norm = np.sqrt(axis[0] ** 2 + axis[1] ** 2 + axis[2] ** 2)
+    if axis[0] * wx + axis[1] * wy + axis[2] * wz < 0.0:
+        norm = -norm
+    for i in range(3):
+        out[i] = theta * axis[i] / norm
+
+
+@jit
+def _task_error(
+    placement: np.ndarray, target: np.ndarray, rows: np.ndarray, pose: bool, out: np.ndarray
+) -> None:
+    """`x − x_d`: `(p − p_d, log3(R R_dᵀ))` (pose, target 4×4) or `p[rows] − p_d` (`(1, k)`)."""
+    if not pose:
+        for i in range(rows.shape[0]):
+            out[i] = placement[rows[i], 3] - target[0, i]
+        return
+    rel = np.empty((3, 3))
+    for i in range(3):
+        out[i] = placement[i, 3] - target[i, 3]
+        for j in range(3):
+            acc = 0.0
+            for k in range(3):
+                acc += placement[i, k] * target[j, k]
+            rel[i, j] = acc
+    log3(rel, out[3:])
+
+
+@jit
+def _svd(J: np.ndarray, cols: np.ndarray, rot: np.ndarray, sv: np.ndarray) -> None:
+    """One-sided (Hestenes) Jacobi SVD of `J (k, nv)`, r = min(k, nv) singular values.
+
+    With `A = Jᵀ` (k ≤ nv) or `A = J` (k > nv), `cols (·, r)` ends as `A W` with orthogonal
+    columns `σ_i · (unit vector)` and `rot (r, r)` as `W`; `sv (r,)` receives the σ_i.
+    Rotations stop when every pair of columns is orthogonal to 1e-15 of their norms.
+    """
+    k, nv = J.shape
+    r = min(k, nv)
+    for a in range(cols.shape[0]):
+        for b in range(r):
+            cols[a, b] = J[b, a] if k <= nv else J[a, b]
+    rot[:] = 0.0
+    for b in range(r):
+        rot[b, b] = 1.0
+    length = cols.shape[0]
+    for _sweep in range(60):
+        rotated = False
+        for p in range(r - 1):
+            for q in range(p + 1, r):
+                alpha, beta, gamma = 0.0, 0.0, 0.0
+                for a in range(length):
+                    alpha += cols[a, p] * cols[a, p]
+                    beta += cols[a, q] * cols[a, q]
+                    gamma += cols[a, p] * cols[a, q]
+                if abs(gamma) <= 1e-15 * np.sqrt(alpha * beta) or gamma == 0.0:
+                    continue
+                rotated = True
+                zeta = (beta - alpha) / (2.0 * gamma)
+                t = (1.0 if zeta >= 0.0 else -1.0) / (abs(zeta) + np.sqrt(1.0 + zeta * zeta))
+                c = 1.0 / np.sqrt(1.0 + t * t)
+                s = c * t
+                for a in range(length):
+                    x, y = cols[a, p], cols[a, q]
+                    cols[a, p], cols[a, q] = c * x - s * y, s * x + c * y
+                for a in range(r):
+                    x, y = rot[a, p], rot[a, q]
+                    rot[a, p], rot[a, q] = c * x - s * y, s * x + c * y
+        if not rotated:
+            break
+    for b in range(r):
+        acc = 0.0
+        for a in range(length):
+            acc += cols[a, b] * cols[a, b]
+        sv[b] = np.sqrt(acc)
+
+
+@jit
+def _damped_inverse(
+    J: np.ndarray,
+    eps: float,
+    lam_max: float,
+    pinv: np.ndarray,
+    null: np.ndarray,
+    work: np.ndarray,
+) -> tuple[float, float]:
+    """`J⁺ = V diag(σ/(σ² + λ²)) Uᵀ` into `pinv (nv, k)` and `N = I − V Vᵀ` into `null`.
+
+    `λ² = λ_max² (1 − (σ_min/ε)²)` when `σ_min < ε`, else 0. `work` is `(max(k, nv) + r + 1,
+    r)` scratch. Returns `(σ_min, λ)`. `N` is filled only when nv > k (redundant task).
+    """
+    k, nv = J.shape
+    r = min(k, nv)
+    length = max(k, nv)
+    cols = work[:length]
+    rot = work[length : length + r]
+    sv = work[length + r]
+    _svd(J, cols, rot, sv)
+    smallest = sv[0]
+    for b in range(1, r):
+        smallest = min(smallest, sv[b])
+    damping_sq = lam_max * lam_max * (1.0 - (smallest / eps) ** 2) if smallest < eps else 0.0
+    # J⁺ = Σ_i v_i u_iᵀ σ_i / (σ_i² + λ²): the columns hold σ_i v_i (k ≤ nv) or σ_i u_i
+    pinv[:] = 0.0
+    for b in range(r):
+        weight = 1.0 / (sv[b] * sv[b] + damping_sq)
+        for a in range(nv):
+            for c in range(k):
+                if k <= nv:
+                    pinv[a, c] += weight * cols[a, b] * rot[c, b]
+                else:
+                    pinv[a, c] += weight * rot[a, b] * cols[c, b]
+    if nv > k:  # N = I − Σ v_i v_iᵀ, v_i = column / σ_i (an exactly zero column is skipped)
+        null[:] = 0.0
+        for a in range(nv):
+            null[a, a] = 1.0
+        for b in range(r):
+            if sv[b] == 0.0:
+                continue
+            inv_sq = 1.0 / (sv[b] * sv[b])
+            for a in range(nv):
+                for c in range(nv):
+                    null[a, c] -= inv_sq * cols[a, b] * cols[c, b]
+    return smallest, np.sqrt(damping_sq)

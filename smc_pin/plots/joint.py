@@ -68,7 +68,9 @@ def plot_joint_signal(
         inset_after: also draw the part after this time [s] at its own scale (None: no inset).
     """
     data, label, unit = _series(result, signal)
-    fig = Figure(figsize=(6.4, 3.6), layout="constrained")
+    fig = Figure(figsize=(6.4, 3.6))
+    # fixed margins: a constrained layout costs as much again as the drawing itself
+    fig.subplots_adjust(left=0.12, right=0.97, bottom=0.14, top=0.91)
     ax = fig.add_subplot()
     ax.plot(result.t, data[:, joint], lw=0.8)
     ax.set(xlabel="t [s]", ylabel=f"{label} [{unit}]", title=title)

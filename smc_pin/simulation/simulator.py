@@ -17,6 +17,7 @@ import numpy.typing as npt
 import pinocchio as pin
 from tqdm import tqdm
 
+from smc_pin._jit import jit
 from smc_pin._validation import as_vector, check_dt
 from smc_pin.controllers import Controller, JointController, TaskController
 from smc_pin.errors import ConfigurationError, SimulationError
@@ -32,7 +33,10 @@ Reference = Callable[[float], Sequence[Any]]
 
 
 class _Plant:
-    """Forward dynamics of the plant with friction and disturbance, and one integration step."""
+    """Forward dynamics of the plant with friction and disturbance, and one integration step.
+
+    The stage arithmetic is compiled (`_stage`, `_rk4_combine`); the dynamics are `pin.aba`.
+    """
 
     def __init__(
         self,
@@ -43,50 +47,135 @@ class _Plant:
         self.model = robot.model
         self.data = robot.model.createData()
         self.disturbance = disturbance
-        self._viscous = self._coulomb = None
-        if friction is not None:  # resolved once: acceleration runs four times per RK4 step
-            self._viscous, self._coulomb = friction.coefficients(robot.nv)
-        self.nv = robot.nv
-        self._tau = np.empty(robot.nv)
+        nv = robot.nv
+        self.nv = nv
+        # one work array for the stage kernel, rows named by the _W_* constants
+        self._work = np.zeros((_W_ROWS, nv))
+        self._acc = self._work[_W_ACC : _W_ACC + 4]  # a1..a4
+        self._vel = self._work[_W_VEL : _W_VEL + 4]  # v1 = v, v2..v4
+        self._dq = self._work[_W_DQ]
+        self._tau = self._work[_W_TAU]
+        # viscous and Coulomb coefficients, resolved once (acceleration runs 4× per RK4 step)
+        self._has_friction = friction is not None
+        if friction is not None:
+            self._work[_W_VISCOUS], self._work[_W_COULOMB] = friction.coefficients(nv)
+        self._q_stage = np.empty(robot.nq)
+        self._no_acc = np.zeros(nv)
         self.vector_space = robot.vector_space  # q ⊕ dq = q + dq exactly
+
+    def _acceleration_into(
+        self, t: float, q: np.ndarray, v: np.ndarray, u: np.ndarray, out: np.ndarray
+    ) -> None:
+        """q̈ `(nv,)` [rad/s²] under torque `u`, less friction and disturbance (eq. 15)."""
+        tau = self._tau
+        _net_torque(u, v, self._work, self._has_friction, tau)
+        if self.disturbance is not None:
+            tau -= np.asarray(self.disturbance(t), dtype=float)
+        out[:] = pin.aba(self.model, self.data, q, v, tau)
 
     def acceleration(self, t: float, q: np.ndarray, v: np.ndarray, u: np.ndarray) -> np.ndarray:
         """q̈ `(nv,)` [rad/s²] under torque `u`, less friction and disturbance (eq. 15)."""
-        tau = self._tau
-        tau[:] = u
-        if self._viscous is not None and self._coulomb is not None:
-            tau -= self._viscous * v + self._coulomb * np.sign(v)
-        if self.disturbance is not None:
-            tau -= np.asarray(self.disturbance(t), dtype=float)
-        return np.array(pin.aba(self.model, self.data, q, v, tau))
+        out = np.empty(self.nv)
+        self._acceleration_into(t, q, v, u, out)
+        return out
 
-    def integrate(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
-        """`q ⊕ dq`: `pin.integrate`, or a plain sum when every joint is a vector space."""
+    def _integrate_into(self, q: np.ndarray, dq: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """`q ⊕ dq` into `out` (`pin.integrate` unless every joint is a vector space)."""
         if self.vector_space:
-            return np.asarray(q + dq)
-        return np.asarray(pin.integrate(self.model, q, dq))
+            np.add(q, dq, out=out)
+        else:
+            out[:] = pin.integrate(self.model, q, dq)
+        return out
 
     def rk4(
         self, t: float, q: np.ndarray, v: np.ndarray, u: np.ndarray, h: float
     ) -> tuple[np.ndarray, np.ndarray]:
-        """One RK4 step of `h` [s] on (q, v), `q` through `pin.integrate`."""
-        a1 = self.acceleration(t, q, v, u)
-        v2 = v + 0.5 * h * a1
-        a2 = self.acceleration(t + 0.5 * h, self.integrate(q, 0.5 * h * v), v2, u)
-        v3 = v + 0.5 * h * a2
-        a3 = self.acceleration(t + 0.5 * h, self.integrate(q, 0.5 * h * v2), v3, u)
-        v4 = v + h * a3
-        a4 = self.acceleration(t + h, self.integrate(q, h * v3), v4, u)
-        q_next = self.integrate(q, (h / 6.0) * (v + 2.0 * v2 + 2.0 * v3 + v4))
-        v_next = v + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-        return q_next, v_next
+        """One RK4 step of `h` [s] on (q, v), `q` through `pin.integrate`; new arrays."""
+        vel, dq, q_stage, tau = self._vel, self._dq, self._q_stage, self._tau
+        model, data, work = self.model, self.data, self._work
+        has_friction, vector_space = self._has_friction, self.vector_space
+        disturbance = self.disturbance
+        a = self._no_acc  # the previous stage's q̈, stored by the next kernel call
+        for i, c in ((0, 0.0), (1, 0.5 * h), (2, 0.5 * h), (3, h)):
+            # a_{i-1} stored, v_i = v + c a_{i-1}, q_i = q ⊕ c v_{i-1}, tau = u − friction(v_i)
+            _stage(q, v, u, a, work, q_stage, i, c, has_friction, vector_space)
+            if not vector_space:
+                q_stage[:] = pin.integrate(model, q, dq)
+            if disturbance is not None:
+                tau -= np.asarray(disturbance(t + c), dtype=float)
+            a = pin.aba(model, data, q_stage, vel[i], tau)
+        v_next = np.empty(self.nv)
+        _rk4_combine(v, a, work, h, v_next)  # a4 stored, then the weighted sums
+        return self._integrate_into(q, dq, np.empty_like(q)), v_next
 
     def semi_implicit_euler(
         self, t: float, q: np.ndarray, v: np.ndarray, u: np.ndarray, h: float
     ) -> tuple[np.ndarray, np.ndarray]:
         """One semi-implicit Euler step: `v += h q̈`, then `q ← q ⊕ h v`."""
         v_next = v + h * self.acceleration(t, q, v, u)
-        return self.integrate(q, h * v_next), v_next
+        return self._integrate_into(q, h * v_next, np.empty_like(q)), v_next
+
+
+# rows of the plant's work array
+_W_ACC, _W_VEL, _W_DQ, _W_TAU, _W_VISCOUS, _W_COULOMB = 0, 4, 8, 9, 10, 11
+_W_ROWS = 12
+
+
+@jit
+def _net_torque(
+    u: np.ndarray, v: np.ndarray, work: np.ndarray, has_friction: bool, out: np.ndarray
+) -> None:
+    """`u − (F_v q̇ + F_c sgn(q̇))` (eq. 15) into `out`."""
+    for j in range(u.shape[0]):
+        out[j] = u[j]
+        if has_friction:
+            out[j] -= work[_W_VISCOUS, j] * v[j] + work[_W_COULOMB, j] * np.sign(v[j])
+
+
+@jit
+def _stage(
+    q: np.ndarray,
+    v: np.ndarray,
+    u: np.ndarray,
+    a_prev: np.ndarray,
+    work: np.ndarray,
+    q_stage: np.ndarray,
+    i: int,
+    c: float,
+    has_friction: bool,
+    vector_space: bool,
+) -> None:
+    """RK4 stage `i`: store `a_{i−1}`, then `v_i = v + c a_{i−1}`, `dq = c v_{i−1}`, the torque.
+
+    `q_i = q + dq` on a vector space; `tau = u − (F_v v_i + F_c sgn(v_i))` (eq. 15).
+    """
+    vel, acc = work[_W_VEL : _W_VEL + 4], work[_W_ACC : _W_ACC + 4]
+    dq = work[_W_DQ]
+    for j in range(v.shape[0]):
+        if i == 0:
+            vel[0, j] = v[j]
+            dq[j] = 0.0
+        else:
+            acc[i - 1, j] = a_prev[j]
+            vel[i, j] = v[j] + c * a_prev[j]
+            dq[j] = c * vel[i - 1, j]
+    _net_torque(u, vel[i], work, has_friction, work[_W_TAU])
+    if vector_space:
+        for j in range(q.shape[0]):
+            q_stage[j] = q[j] + dq[j]
+
+
+@jit
+def _rk4_combine(
+    v: np.ndarray, a4: np.ndarray, work: np.ndarray, h: float, v_next: np.ndarray
+) -> None:
+    """`dq = h/6 (v1 + 2 v2 + 2 v3 + v4)`, `v_next = v + h/6 (a1 + 2 a2 + 2 a3 + a4)`."""
+    vel, acc, dq = work[_W_VEL : _W_VEL + 4], work[_W_ACC : _W_ACC + 4], work[_W_DQ]
+    w = h / 6.0
+    for j in range(v.shape[0]):
+        acc[3, j] = a4[j]
+        dq[j] = w * (vel[0, j] + 2.0 * vel[1, j] + 2.0 * vel[2, j] + vel[3, j])
+        v_next[j] = v[j] + w * (acc[0, j] + 2.0 * acc[1, j] + 2.0 * acc[2, j] + acc[3, j])
 
 
 def simulate(
@@ -198,6 +287,11 @@ def simulate(
     bar = tqdm(
         total=n_steps, desc="simulating", unit="step", delay=2.0, disable=not progress, leave=False
     )
+    r_q, r_v, r_qd, r_vd, r_qe = rec["q"], rec["v"], rec["q_d"], rec["v_d"], rec["q_error"]
+    r_u, r_s, r_eta, r_sigma, r_x, r_xe = (
+        rec[key] for key in ("u", "s", "eta", "sigma", "x", "x_error")
+    )
+    vector_space = sim.vector_space
     try:
         for k in range(n):
             t = k * dt
@@ -207,15 +301,18 @@ def simulate(
                 q_meas = np.asarray(pin.integrate(plant.model, q, rng.normal(0.0, 1.0, nv) * q_std))
                 v_meas = v + rng.normal(0.0, 1.0, nv) * v_std
             u = controller.step(q_meas, v_meas, ref[0], ref[1], ref[2], dt)
-            rec["q"][k], rec["v"][k] = q, v
+            r_q[k], r_v[k] = q, v
             if joint_space:
-                rec["q_d"][k], rec["v_d"][k] = ref[0], ref[1]
-                rec["q_error"][k] = pin.difference(plant.model, ref[0], q)
+                r_qd[k], r_vd[k] = ref[0], ref[1]
+                if vector_space:
+                    np.subtract(q, ref[0], out=r_qe[k])
+                else:
+                    r_qe[k] = pin.difference(plant.model, ref[0], q)
             if task_controller is not None:
-                rec["x"][k] = task_controller.frame_position(q)
-                rec["x_error"][k] = task_controller.task_error_at(q, ref[0])
-            rec["u"][k], rec["s"][k] = u, controller.s
-            rec["eta"][k], rec["sigma"][k] = controller.eta, controller.sigma
+                r_x[k] = task_controller.frame_position(q)
+                r_xe[k] = task_controller.task_error_at(q, ref[0])
+            r_u[k], r_s[k] = u, controller.s
+            r_eta[k], r_sigma[k] = controller.eta, controller.sigma
             if k == n_steps:
                 break
             for j in range(n_sub):
@@ -235,32 +332,46 @@ class _PositionLimits:
 
     def __init__(self, robot: Robot) -> None:
         model = robot.model
-        self._joints = []
+        names, index, lower, upper = [], [], [], []
         for jid in range(1, model.njoints):
             joint = model.joints[jid]
             lo, hi = model.lowerPositionLimit[joint.idx_q], model.upperPositionLimit[joint.idx_q]
             if joint.nq == 1 and np.isfinite(lo) and np.isfinite(hi) and lo < hi:
-                self._joints.append((str(model.names[jid]), joint.idx_q, float(lo), float(hi)))
-        self._warned: set[str] = set()
+                names.append(str(model.names[jid]))
+                index.append(joint.idx_q)
+                lower.append(float(lo))
+                upper.append(float(hi))
+        self._names = names
+        self._index = np.array(index, dtype=np.int64)
+        self._bounds = np.array([lower, upper], dtype=float).reshape(2, len(names))
+        self._warned = np.zeros(len(names), dtype=np.bool_)
 
     def check(self, t: float, q: np.ndarray) -> None:
-        for name, iq, lo, hi in self._joints:
-            if name not in self._warned and not lo <= q[iq] <= hi:
-                self._warned.add(name)
-                warnings.warn(
-                    f"joint {name!r} left its position limits [{lo:.4g}, {hi:.4g}] at "
-                    f"t = {t:.4f} s (q = {q[iq]:.4g}); warned once per joint",
-                    stacklevel=3,
-                )
+        while (k := _newly_outside(q, self._index, self._bounds, self._warned)) >= 0:
+            self._warned[k] = True
+            iq, (lo, hi) = self._index[k], self._bounds[:, k]
+            warnings.warn(
+                f"joint {self._names[k]!r} left its position limits [{lo:.4g}, {hi:.4g}] at "
+                f"t = {t:.4f} s (q = {q[iq]:.4g}); warned once per joint",
+                stacklevel=3,
+            )
+
+
+@jit
+def _newly_outside(q: np.ndarray, index: np.ndarray, bounds: np.ndarray, warned: np.ndarray) -> int:
+    """The first limited joint outside `[lower, upper]` not warned about yet, or −1."""
+    for k in range(index.shape[0]):
+        x = q[index[k]]
+        if not warned[k] and not bounds[0, k] <= x <= bounds[1, k]:
+            return k
+    return -1
 
 
 def _check_divergence(robot: Robot, t: float, q: np.ndarray, v: np.ndarray, limit: float) -> None:
     """Raise `SimulationError` naming the time and joint if the state is not finite or too fast."""
-    fastest = float(np.max(np.abs(v)))
-    if fastest < limit and q.dot(np.zeros_like(q)) == 0.0:  # NaN fails both comparisons
+    joint = _first_bad(q, v, limit)
+    if joint < 0:
         return
-    bad = ~np.isfinite(v) | (np.abs(v) > limit)
-    joint = int(np.flatnonzero(bad)[0]) if np.any(bad) else 0
     model = robot.model
     jid = next(
         j
@@ -271,3 +382,18 @@ def _check_divergence(robot: Robot, t: float, q: np.ndarray, v: np.ndarray, limi
         f"simulation diverged at t = {t:.4f} s on joint {str(model.names[jid])!r} (velocity "
         f"index {joint}): |v| = {abs(v[joint]):.3g} rad/s exceeds {limit:g} or is not finite"
     )
+
+
+@jit
+def _first_bad(q: np.ndarray, v: np.ndarray, limit: float) -> int:
+    """The first velocity index whose speed is not finite or exceeds `limit`.
+
+    0 if only `q` is not finite; −1 if the state is fine.
+    """
+    for j in range(v.shape[0]):
+        if not abs(v[j]) <= limit:  # NaN fails too
+            return j
+    for x in q:
+        if not np.isfinite(x):
+            return 0
+    return -1

@@ -121,6 +121,10 @@ class JointTrajectory(abc.ABC):
 
     def __init__(self, q0: npt.ArrayLike, model: pin.Model | None = None) -> None:
         self._model = model
+        # revolute/prismatic joints only: integrate(q0, δ) = q0 + δ exactly (the hot path)
+        self._vector_space = model is None or all(
+            model.joints[j].nq == 1 and model.joints[j].nv == 1 for j in range(1, model.njoints)
+        )
         self._q0 = _config_vector(q0, model, "q0")
         if model is None:
             self._nq = self._nv = int(self._q0.size)
@@ -190,8 +194,9 @@ class JointTrajectory(abc.ABC):
             InputError: if `delta` has a wrong shape or is not finite.
         """
         d = as_vector(delta, self._nv, "delta")
-        if self._model is None:
-            return np.asarray(self._q0 + d, dtype=float)
+        if self._model is None or self._vector_space:
+            q: np.ndarray = self._q0 + d
+            return q
         return np.asarray(pin.integrate(self._model, self._q0, d), dtype=float)
 
     def __call__(self, t: float) -> JointReference:

@@ -115,12 +115,9 @@ class PaperTrajectory(JointTrajectory):
         """
         t = check_time(t)
         c, w = self.AMPLITUDE, self.OMEGA
-        ones = np.ones(2)
-        return (
-            c * (1.0 - math.cos(w * t)) * ones,
-            c * w * math.sin(w * t) * ones,
-            c * w * w * math.cos(w * t) * ones,
-        )
+        cos, sin = math.cos(w * t), math.sin(w * t)
+        d, d_dot, d_ddot = c * (1.0 - cos), c * w * sin, c * w * w * cos  # the same on both
+        return np.array((d, d)), np.array((d_dot, d_dot)), np.array((d_ddot, d_ddot))
 
 
 class SinusoidTrajectory(JointTrajectory):
