@@ -129,7 +129,6 @@ class CartesianSMC(SlidingModeController, TaskController):
         self._flags = np.array(
             [task.mode == "pose", task.redundant, self.robot.vector_space], dtype=np.int64
         )
-        self._info = np.zeros(2)
 
     @classmethod
     def auto(
@@ -254,9 +253,9 @@ class CartesianSMC(SlidingModeController, TaskController):
         if redundant and not self.robot.vector_space:
             task.posture_error[:] = pin.difference(self.robot.model, posture, qa)
         bad = _cartesian_reference(
-            qa, va, xd_dot, xd_ddot, task.target_array(target), placement, J, dJ, task.rows,
+            qa, va, xd_dot, xd_ddot, target, placement, J, dJ, task.rows,
             self.Lambda, posture, self._consts, self._flags, self._task_rows, task._pinv,
-            task._null, task._svd_work, self._refs, task.posture_error, self._info,
+            task._null, task._svd_work, self._refs, task.posture_error, task.info,
         )  # fmt: skip
         if bad >= 0:
             names = ("q", "v", "xdot_d", "xddot_d", "x_d")
@@ -265,7 +264,6 @@ class CartesianSMC(SlidingModeController, TaskController):
             raise InputError(f"{names[bad]} must be finite")
         if fresh_posture:
             task.posture = qa.copy()
-        task.sigma_min, task.damping = float(self._info[0]), float(self._info[1])
         return self._apply_law(qa, va, h)  # (8)-(10)
 
 

@@ -34,4 +34,5 @@ class ModelInertia:
 
         The control kernels read the upper triangle only; this saves mirroring every step.
         """
-        return np.asarray(pin.crba(self._model, self._data, q))
+        M: np.ndarray = pin.crba(self._model, self._data, q)
+        return M

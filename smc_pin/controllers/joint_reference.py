@@ -38,12 +38,9 @@ class JointReference:
         self._nq, self._nv = robot.nq, robot.nv
         self._vector_space = robot.vector_space
         self.Lambda = as_gain_matrix(Lambda, robot.nv, "Lambda")
-        nv = robot.nv
-        self.q_error = np.zeros(nv)
-        self.v_error = np.zeros(nv)
-        self.v_r = np.zeros(nv)
-        self.a_r = np.zeros(nv)
-        self.s = np.zeros(nv)
+        # the kernel's outputs, one array: q̃, q̃̇, q̇_r, q̈_r, s (the attributes are its rows)
+        self._rows = np.zeros((5, robot.nv))
+        self.q_error, self.v_error, self.v_r, self.a_r, self.s = self._rows
         self._no_error = np.zeros(0)
 
     def update(
@@ -80,18 +77,14 @@ class JointReference:
         ada = as_vector(a_d, nv, "a_d", finite=False)
         # q̃ = q ⊖ q_d: the kernel subtracts when every joint is a vector space
         diff = self._no_error if self._vector_space else pin.difference(self._model, qda, qa)
-        bad = _reference_kernel(
-            qa, va, qda, vda, ada, diff, self.Lambda, self.q_error, self.v_error, self.v_r,
-            self.a_r, self.s,
-        )  # fmt: skip
+        bad = _reference_kernel(qa, va, qda, vda, ada, diff, self.Lambda, self._rows)
         if bad >= 0:
             raise InputError(f"{_NAMES[bad]} must be finite, got {(qa, va, qda, vda, ada)[bad]}")
         return qa, va, qda, vda, ada
 
     def reset(self) -> None:
         """Zero the errors, references and s."""
-        for arr in (self.q_error, self.v_error, self.v_r, self.a_r, self.s):
-            arr[:] = 0.0
+        self._rows[:] = 0.0
 
 
 @jit
@@ -103,16 +96,14 @@ def _reference_kernel(
     a_d: np.ndarray,
     diff: np.ndarray,
     Lambda: np.ndarray,
-    q_error: np.ndarray,
-    v_error: np.ndarray,
-    v_r: np.ndarray,
-    a_r: np.ndarray,
-    s: np.ndarray,
+    rows: np.ndarray,
 ) -> int:
-    """Eqs. (4), (6) into the outputs; −1, or the index of the first non-finite input.
+    """Eqs. (4), (6) into `rows` `(5, nv)`: q̃, q̃̇, q̇_r, q̈_r and s.
 
-    `diff` is `pin.difference(q_d, q)` `(nv,)`, or empty to use `q − q_d`.
+    Returns −1, or the index of the first non-finite input (nothing written then). `diff` is
+    `pin.difference(q_d, q)` `(nv,)`, or empty to use `q − q_d`.
     """
+    q_error, v_error, v_r, a_r, s = rows[0], rows[1], rows[2], rows[3], rows[4]
     for k, arr in enumerate((q, v, q_d, v_d, a_d)):
         for x in arr:
             if not np.isfinite(x):

@@ -17,7 +17,7 @@ been computed with the current estimates.
 
 The arithmetic of a period is one compiled kernel (`_torque_kernel`, see `smc_pin._jit`); the
 class validates the gains, owns the state and hands the kernel its arrays, grouped by size:
-`(5, nv, nv)` matrices, `(_P_ROWS, m)` per-parameter rows, `(_J_ROWS, nv)` per-joint rows and
+`(6, nv, nv)` matrices, `(_P_ROWS, m)` per-parameter rows, `(_J_ROWS, nv)` per-joint rows and
 scalars, each row named by an index constant below. The public attributes are views of them.
 
 Beyond the paper, for sampled control on real arms: `inertia_scaled` gains (`K_d = L K Lᵀ` with
@@ -294,9 +294,9 @@ class BoundEstimationLaw:
 
 
 # --- the kernel's array layout -------------------------------------------------------------
-# (5, nv, nv) matrices
-_KD, _KD_REL, _L_INV, _CHOL, _GAIN = range(5)
-_N_MATS = 5
+# (6, nv, nv) matrices
+_KD, _KD_REL, _L_INV, _CHOL, _GAIN, _TMP = range(6)
+_N_MATS = 6
 # (_P_ROWS, m) per-parameter rows: constants, state (η̂, y = Φᵀ s) and scratch
 _GAMMA, _ETA0, _ALPHA0, _ETA_MAX, _ETA, _Y, _EPS, _W, _RATE = range(9)
 _P_ROWS = 9
@@ -427,7 +427,7 @@ def _torque_kernel(
         for i in range(m):
             eps[i] = max(eps[i], 1e-300)
         if flags[_WIDEN] == 1:
-            _widen_layer(Phi, eta, eps, mats[_L_INV], mats[_GAIN], work, scalars[_BANDWIDTH], w)
+            _widen_layer(Phi, eta, eps, mats[_L_INV], mats[_GAIN:], work, scalars[_BANDWIDTH], w)
         for i in range(m):
             w[i] = min(1.0, max(-1.0, y[i] / eps[i]))
         s_fb = s_phi
@@ -501,35 +501,45 @@ def _widen_layer(
     eta: np.ndarray,
     eps: np.ndarray,
     l_inv: np.ndarray,
-    gain: np.ndarray,
-    w_phi: np.ndarray,
+    square: np.ndarray,
+    scratch: np.ndarray,
     bandwidth: float,
     ratio: np.ndarray,
 ) -> None:
     """Widen ε so that the switching term's gain in s stays within the rate's bandwidth.
 
     Inside the layer the switching term is linear in s with gain
-    `G = Σ_i (η̂_i / ε_i) Φ_i Φ_iᵀ`. With `M = L Lᵀ`, the Frobenius norm of
-    `L⁻¹ G L⁻ᵀ = W diag(η̂ / ε) Wᵀ` (`W = L⁻¹ Φ`) bounds the largest eigenvalue of `M⁻¹ G`,
-    the bandwidth the switching term adds [1/s]. When it exceeds `bandwidth`, every ε_i is
-    scaled up by the same factor so that it does not. `w_phi (nv, m)`, `gain (nv, nv)` and
-    `ratio (m,)` are scratch.
+    `G = Σ_i (η̂_i / ε_i) Φ_i Φ_iᵀ` (Φ_i the columns of Φ). With `M = L Lᵀ`, the Frobenius norm
+    of `L⁻¹ G L⁻ᵀ` bounds the largest eigenvalue of `M⁻¹ G`, the bandwidth the switching term
+    adds [1/s]. When it exceeds `bandwidth`, every ε_i is scaled up by the same factor so that
+    it does not. `square (2, nv, nv)`, `scratch (nv, m)` and `ratio (m,)` are scratch.
     """
     n, m = Phi.shape
+    gain, half = square[0], square[1]
     for i in range(m):
         ratio[i] = eta[i] / eps[i]
-    w_phi[:] = 0.0
-    for j in range(n):  # W = L⁻¹ Φ (L⁻¹ lower triangular), rows of Φ innermost
-        for k in range(j + 1):
-            for i in range(m):
-                w_phi[j, i] += l_inv[j, k] * Phi[k, i]
-    total_sq = 0.0
-    for a in range(n):  # ‖W diag(η̂/ε) Wᵀ‖_F², symmetric: each pair once
+    for a in range(n):  # rows of Φ diag(η̂/ε), contiguous
+        for i in range(m):
+            scratch[a, i] = Phi[a, i] * ratio[i]
+    for a in range(n):  # G = Φ diag(η̂/ε) Φᵀ, symmetric (nv² m / 2 products)
         for b in range(a, n):
             acc = 0.0
             for i in range(m):
-                acc += w_phi[a, i] * w_phi[b, i] * ratio[i]
+                acc += scratch[a, i] * Phi[b, i]
             gain[a, b] = acc
+            gain[b, a] = acc
+    for a in range(n):  # half = L⁻¹ G (L⁻¹ lower triangular)
+        for b in range(n):
+            acc = 0.0
+            for c in range(a + 1):
+                acc += l_inv[a, c] * gain[c, b]
+            half[a, b] = acc
+    total_sq = 0.0
+    for a in range(n):  # ‖(L⁻¹ G) L⁻ᵀ‖_F², symmetric: each pair once
+        for b in range(a, n):
+            acc = 0.0
+            for d in range(b + 1):
+                acc += half[a, d] * l_inv[b, d]
             total_sq += acc * acc if a == b else 2.0 * acc * acc
     total = np.sqrt(total_sq)
     if total > bandwidth:

@@ -131,12 +131,10 @@ class TaskSpace:
         self.error = np.zeros(self.dim)
         self.posture_error = np.zeros(robot.nv)
         nv, k = robot.nv, self.dim
-        r = min(nv, k)
         self._pinv = np.zeros((nv, k))
         self._null = np.zeros((nv, nv))
-        self._svd_work = np.zeros((max(nv, k) + r + 1, r))
-        self.sigma_min = np.inf
-        self.damping = 0.0
+        self._svd_work = svd_work(k, nv)
+        self.info = np.array([np.inf, 0.0])  # (σ_min, λ) of the last inverse
         self.reset()
 
     def reset(self) -> None:
@@ -155,8 +153,9 @@ class TaskSpace:
         `(k,)`, `(3,)` or `(6,)` rates (linear part used); pose mode takes a `pin.SE3` or a
         4×4 matrix and `(6,)` rates (linear, angular), LOCAL_WORLD_ALIGNED.
 
-        `finite=False` checks shapes only and gives a pose as its 4×4 matrix: for a caller
-        whose kernel checks the values (finite, rotation) itself before any state changes.
+        `finite=False` checks shapes only and gives the target as the kernels take it (a pose
+        as its 4×4 matrix, a point as `(1, k)`): for a caller whose kernel checks the values
+        (finite, rotation) itself before any state changes.
 
         Raises:
             InputError: on a wrong shape, a NaN or Inf, or a non-rotation.
@@ -176,6 +175,8 @@ class TaskSpace:
         else:
             point = self._vector(x_d, "x_d", twist=False, finite=finite)
         rates = self._vector(xdot_d, "xdot_d", finite=finite)
+        if not finite:
+            point = point.reshape(1, -1)
         return point, rates, self._vector(xddot_d, "xddot_d", finite=finite)
 
     def _vector(
@@ -190,6 +191,16 @@ class TaskSpace:
         if arr.shape in full and arr.shape != (self.dim,):
             arr = arr[self.rows]
         return as_vector(arr, self.dim, name, finite=finite)
+
+    @property
+    def sigma_min(self) -> float:
+        """The smallest singular value of `J` at the last inverse."""
+        return float(self.info[0])
+
+    @property
+    def damping(self) -> float:
+        """The damping λ of `J⁺` at the last inverse (0 away from singularities)."""
+        return float(self.info[1])
 
     # --- kinematics ------------------------------------------------------------------------
     def target_array(self, target: pin.SE3 | np.ndarray) -> np.ndarray:
@@ -254,7 +265,7 @@ class TaskSpace:
         The returned arrays are reused by the next call.
         """
         J = np.ascontiguousarray(J, dtype=float)
-        self.sigma_min, self.damping = _damped_inverse(
+        self.info[:] = _damped_inverse(
             J, self.singular_threshold, self.max_damping, self._pinv, self._null, self._svd_work
         )
         return self._pinv, (self._null if self.redundant else None)
@@ -333,32 +344,45 @@ def _task_error(
     log3(rel, out[3:])
 
 
+def svd_work(k: int, nv: int) -> np.ndarray:
+    """The scratch `_damped_inverse` needs for a `(k, nv)` Jacobian."""
+    r = min(k, nv)
+    return np.zeros((2 * r + 1, max(k, nv)))
+
+
 @jit
-def _svd(J: np.ndarray, cols: np.ndarray, rot: np.ndarray, sv: np.ndarray) -> None:
+def _svd(J: np.ndarray, vecs: np.ndarray, rot: np.ndarray, sv: np.ndarray) -> None:
     """One-sided (Hestenes) Jacobi SVD of `J (k, nv)`, r = min(k, nv) singular values.
 
-    With `A = Jᵀ` (k ≤ nv) or `A = J` (k > nv), `cols (·, r)` ends as `A W` with orthogonal
-    columns `σ_i · (unit vector)` and `rot (r, r)` as `W`; `sv (r,)` receives the σ_i.
-    Rotations stop when every pair of columns is orthogonal to 1e-15 of their norms.
+    With `A = Jᵀ` (k ≤ nv) or `A = J` (k > nv), the rows of `vecs (r, ·)` end as the columns
+    of `A W`, mutually orthogonal, each `σ_i · (a unit vector)`, and the rows of `rot (r, r)`
+    as the columns of `W`; `sv (r,)` receives the σ_i. Rows, not columns, so that the inner
+    loops run over contiguous memory. Rotations stop when every pair is orthogonal to 1e-15
+    of their norms.
     """
     k, nv = J.shape
     r = min(k, nv)
-    for a in range(cols.shape[0]):
-        for b in range(r):
-            cols[a, b] = J[b, a] if k <= nv else J[a, b]
+    length = vecs.shape[1]
+    for b in range(r):
+        for a in range(length):
+            vecs[b, a] = J[b, a] if k <= nv else J[a, b]
     rot[:] = 0.0
     for b in range(r):
         rot[b, b] = 1.0
-    length = cols.shape[0]
+    norms = sv  # squared norms while rotating (recomputed at each sweep)
     for _sweep in range(60):
+        for b in range(r):
+            acc = 0.0
+            for a in range(length):
+                acc += vecs[b, a] * vecs[b, a]
+            norms[b] = acc
         rotated = False
         for p in range(r - 1):
             for q in range(p + 1, r):
-                alpha, beta, gamma = 0.0, 0.0, 0.0
+                alpha, beta = norms[p], norms[q]
+                gamma = 0.0
                 for a in range(length):
-                    alpha += cols[a, p] * cols[a, p]
-                    beta += cols[a, q] * cols[a, q]
-                    gamma += cols[a, p] * cols[a, q]
+                    gamma += vecs[p, a] * vecs[q, a]
                 if abs(gamma) <= 1e-15 * np.sqrt(alpha * beta) or gamma == 0.0:
                     continue
                 rotated = True
@@ -367,18 +391,18 @@ def _svd(J: np.ndarray, cols: np.ndarray, rot: np.ndarray, sv: np.ndarray) -> No
                 c = 1.0 / np.sqrt(1.0 + t * t)
                 s = c * t
                 for a in range(length):
-                    x, y = cols[a, p], cols[a, q]
-                    cols[a, p], cols[a, q] = c * x - s * y, s * x + c * y
+                    x, y = vecs[p, a], vecs[q, a]
+                    vecs[p, a] = c * x - s * y
+                    vecs[q, a] = s * x + c * y
                 for a in range(r):
-                    x, y = rot[a, p], rot[a, q]
-                    rot[a, p], rot[a, q] = c * x - s * y, s * x + c * y
+                    x, y = rot[p, a], rot[q, a]
+                    rot[p, a] = c * x - s * y
+                    rot[q, a] = s * x + c * y
+                norms[p], norms[q] = alpha - t * gamma, beta + t * gamma
         if not rotated:
             break
     for b in range(r):
-        acc = 0.0
-        for a in range(length):
-            acc += cols[a, b] * cols[a, b]
-        sv[b] = np.sqrt(acc)
+        sv[b] = np.sqrt(norms[b])  # fresh norms of the last sweep, which rotated nothing
 
 
 @jit
@@ -392,31 +416,30 @@ def _damped_inverse(
 ) -> tuple[float, float]:
     """`J⁺ = V diag(σ/(σ² + λ²)) Uᵀ` into `pinv (nv, k)` and `N = I − V Vᵀ` into `null`.
 
-    `λ² = λ_max² (1 − (σ_min/ε)²)` when `σ_min < ε`, else 0. `work` is `(max(k, nv) + r + 1,
-    r)` scratch. Returns `(σ_min, λ)`. `N` is filled only when nv > k (redundant task).
+    `λ² = λ_max² (1 − (σ_min/ε)²)` when `σ_min < ε`, else 0. `work` is `svd_work(k, nv)`.
+    Returns `(σ_min, λ)`. `N` is filled only when nv > k (redundant task).
     """
     k, nv = J.shape
     r = min(k, nv)
-    length = max(k, nv)
-    cols = work[:length]
-    rot = work[length : length + r]
-    sv = work[length + r]
-    _svd(J, cols, rot, sv)
+    vecs = work[:r]
+    rot = work[r : 2 * r, :r]
+    sv = work[2 * r, :r]
+    _svd(J, vecs, rot, sv)
     smallest = sv[0]
     for b in range(1, r):
         smallest = min(smallest, sv[b])
     damping_sq = lam_max * lam_max * (1.0 - (smallest / eps) ** 2) if smallest < eps else 0.0
-    # J⁺ = Σ_i v_i u_iᵀ σ_i / (σ_i² + λ²): the columns hold σ_i v_i (k ≤ nv) or σ_i u_i
+    # J⁺ = Σ_i v_i u_iᵀ σ_i / (σ_i² + λ²): vecs hold σ_i v_iᵀ (k ≤ nv) or σ_i u_iᵀ
     pinv[:] = 0.0
     for b in range(r):
         weight = 1.0 / (sv[b] * sv[b] + damping_sq)
         for a in range(nv):
             for c in range(k):
                 if k <= nv:
-                    pinv[a, c] += weight * cols[a, b] * rot[c, b]
+                    pinv[a, c] += weight * vecs[b, a] * rot[b, c]
                 else:
-                    pinv[a, c] += weight * rot[a, b] * cols[c, b]
-    if nv > k:  # N = I − Σ v_i v_iᵀ, v_i = column / σ_i (an exactly zero column is skipped)
+                    pinv[a, c] += weight * rot[b, a] * vecs[b, c]
+    if nv > k:  # N = I − Σ v_i v_iᵀ, v_i = vecs_i / σ_i (an exactly zero one is skipped)
         null[:] = 0.0
         for a in range(nv):
             null[a, a] = 1.0
@@ -426,5 +449,5 @@ def _damped_inverse(
             inv_sq = 1.0 / (sv[b] * sv[b])
             for a in range(nv):
                 for c in range(nv):
-                    null[a, c] -= inv_sq * cols[a, b] * cols[c, b]
+                    null[a, c] -= inv_sq * vecs[b, a] * vecs[b, c]
     return smallest, np.sqrt(damping_sq)

@@ -70,7 +70,7 @@ class _Plant:
         tau = self._tau
         _net_torque(u, v, self._work, self._has_friction, tau)
         if self.disturbance is not None:
-            tau -= np.asarray(self.disturbance(t), dtype=float)
+            np.subtract(tau, self.disturbance(t), out=tau)
         out[:] = pin.aba(self.model, self.data, q, v, tau)
 
     def acceleration(self, t: float, q: np.ndarray, v: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -102,7 +102,7 @@ class _Plant:
             if not vector_space:
                 q_stage[:] = pin.integrate(model, q, dq)
             if disturbance is not None:
-                tau -= np.asarray(disturbance(t + c), dtype=float)
+                np.subtract(tau, disturbance(t + c), out=tau)
             a = pin.aba(model, data, q_stage, vel[i], tau)
         v_next = np.empty(self.nv)
         _rk4_combine(v, a, work, h, v_next)  # a4 stored, then the weighted sums

@@ -6,6 +6,7 @@ disturbance torque.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -73,6 +74,7 @@ def sinusoidal_disturbance(
     amp = np.broadcast_to(np.asarray(amplitude, dtype=float), (nv,)).copy()
 
     def disturbance(t: float) -> np.ndarray:
-        return np.asarray(amp * np.sin(frequency * t))
+        out: np.ndarray = amp * math.sin(frequency * t)
+        return out
 
     return disturbance
