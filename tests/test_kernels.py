@@ -167,3 +167,24 @@ def test_rk4_step_matches_a_plain_rk4(friction):
     q_next, v_next = _Plant(robot, friction, None).rk4(0.0, q, v, u, h)
     np.testing.assert_allclose(q_next, q_ref, rtol=0, atol=1e-14)
     np.testing.assert_allclose(v_next, v_ref, rtol=1e-13, atol=1e-12)
+
+
+def test_single_joint_arm_runs_joint_and_cartesian_steps():
+    """nv = 1: Pinocchio's bindings return the regressor and J as vectors; the kernels need
+    matrices (a fuzzed URDF found this)."""
+    from smc_pin import CartesianSMC, JointSMC, SlotineLiRegressor
+    from smc_pin.benchmarks import serial_chain
+
+    robot = serial_chain(1)
+    model, data = robot.model, robot.model.createData()
+    reg = SlotineLiRegressor(robot)
+    q, v, v_r, a_r = np.array([0.3]), np.array([0.7]), np.array([-0.2]), np.array([1.1])
+    M = pin.crba(model, data, q)
+    C = pin.computeCoriolisMatrix(model, data, q, v)
+    g = pin.computeGeneralizedGravity(model, data, q)
+    np.testing.assert_allclose(reg(q, v, v_r, a_r) @ reg.parameters(), M @ a_r + C @ v_r + g)
+    ctrl = JointSMC(reg, 5.0, 5.0, 0.1, 0.1, boundary_layer=0.05)
+    assert np.all(np.isfinite(ctrl.step(q, v, q + 0.1, v, a_r, 1e-3)))
+    cart = CartesianSMC(reg, "tool", "position", axes=(0,), Lambda=5.0, Kd=5.0, Gamma=0.1, eta0=0.1)
+    tau = cart.step(q, v, np.array([0.05]), np.zeros(1), np.zeros(1), 1e-3)
+    assert tau.shape == (1,) and np.all(np.isfinite(tau)) and np.isfinite(cart.sigma_min)

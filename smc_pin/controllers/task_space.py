@@ -216,6 +216,8 @@ class TaskSpace:
         pin.updateFramePlacement(model, data, fid)
         J = pin.getFrameJacobian(model, data, fid, _WORLD)
         dJ = pin.getFrameJacobianTimeVariation(model, data, fid, _WORLD)
+        if J.ndim == 1:  # Pinocchio's bindings return a one-column matrix as a vector (nv = 1)
+            J, dJ = J.reshape(-1, 1), dJ.reshape(-1, 1)
         if self.mode == "position":
             J, dJ = J[self.rows], dJ[self.rows]
         return J, dJ, data.oMf[fid].homogeneous

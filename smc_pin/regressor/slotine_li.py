@@ -126,6 +126,8 @@ class SlotineLiRegressor(Regressor):
         model, data = self._model, self._data
         plus = pin.computeJointTorqueRegressor(model, data, q, self._w_plus, a_r)
         minus = pin.computeJointTorqueRegressor(model, data, q, self._w_minus, a_r)
+        if plus.ndim == 1:  # Pinocchio's bindings return a one-row matrix as a vector (nv = 1)
+            plus, minus = plus.reshape(1, -1), minus.reshape(1, -1)
         _combine(plus, minus, a_r, columns, self.armature_joints, out)
 
     def compute_into(

@@ -1,22 +1,31 @@
-"""URDF checks and edits with yourdfpy.
+"""URDF checks (ElementTree) and edits (yourdfpy).
 
 Validate a URDF before Pinocchio reads it, and write the URDF of a plant that carries a payload.
+The checks read the XML with the standard library: yourdfpy (which imports trimesh, scipy and
+networkx, most of a second) is imported only by `read_urdf` and `write_payload_urdf`.
 """
 
 from __future__ import annotations
 
 import warnings
+import xml.etree.ElementTree as ET
 from collections.abc import Iterable
+from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
-import yourdfpy
 
 from smc_pin._validation import as_vector
 from smc_pin.errors import InputError, RobotLoadError
 
+if TYPE_CHECKING:
+    import yourdfpy
+
 __all__ = ["check_urdf", "read_urdf", "write_payload_urdf"]
+
+JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
 
 
 def read_urdf(path: str | Path) -> yourdfpy.URDF:
@@ -25,6 +34,8 @@ def read_urdf(path: str | Path) -> yourdfpy.URDF:
     Raises:
         RobotLoadError: if the file is missing, is not XML, or is not a URDF.
     """
+    import yourdfpy
+
     path = Path(path)
     if not path.is_file():
         raise RobotLoadError(f"URDF file not found: {path}")
@@ -42,38 +53,213 @@ def read_urdf(path: str | Path) -> yourdfpy.URDF:
         raise RobotLoadError(f"{path} is not a readable URDF: {first}") from None
 
 
-def check_urdf(path: str | Path, locked: Iterable[str] = ()) -> yourdfpy.URDF:
-    """Parse and validate a URDF with yourdfpy before Pinocchio reads it.
+@dataclass(frozen=True)
+class _Inertial:
+    mass: float
+    inertia: np.ndarray  # (3, 3) [kg·m²]
+    com: np.ndarray  # (3,) [m]
 
-    Besides yourdfpy's validation: at least one movable joint, no floating or planar joint, no
-    kinematic loop, physical inertials (finite mass in [0, 1e6] kg, a positive semi-definite
-    inertia obeying the triangle inequality, a centre of mass within 1 km), finite joint
-    origins, non-zero axes and consistent limits. Warns about moving links without
-    <inertial> and about mimic joints (loaded as independent joints) not in `locked`.
+
+@dataclass(frozen=True)
+class _Link:
+    name: str
+    inertial: _Inertial | None
+
+
+@dataclass(frozen=True)
+class _Limit:
+    lower: float | None
+    upper: float | None
+    effort: float | None
+    velocity: float | None
+
+
+@dataclass(frozen=True)
+class _Joint:
+    name: str
+    type: str
+    parent: str
+    child: str
+    origin: np.ndarray  # (6,): xyz [m], rpy [rad]
+    axis: np.ndarray  # (3,)
+    limit: _Limit | None
+    mimic: bool
+
+
+class _UnreadableError(Exception):
+    """A URDF element that cannot be read; the message says which."""
+
+
+def _tag(element: ET.Element | None) -> str:
+    return "?" if element is None else element.tag
+
+
+def _numbers(element: ET.Element | None, key: str, count: int, default: str) -> np.ndarray:
+    """`count` floats from an attribute (the default when the element or attribute is absent)."""
+    text = default if element is None else element.get(key, default)
+    try:
+        values = np.array([float(x) for x in text.split()])
+    except ValueError:
+        raise _UnreadableError(f"<{_tag(element)} {key}={text!r}> is not numeric") from None
+    if values.shape != (count,):
+        raise _UnreadableError(f"<{_tag(element)} {key}={text!r}> needs {count} numbers")
+    return values
+
+
+def _number(element: ET.Element | None, key: str, default: str | None) -> float | None:
+    """One float from an attribute, or None when absent without a default."""
+    text = default if element is None else element.get(key, default)
+    if text is None:
+        return None
+    try:
+        return float(text)
+    except ValueError:
+        raise _UnreadableError(f"<{_tag(element)} {key}={text!r}> is not a number") from None
+
+
+def _required(element: ET.Element, key: str, what: str) -> str:
+    value = element.get(key)
+    if not value:
+        raise _UnreadableError(f"{what} misses its {key!r} attribute")
+    return value
+
+
+# yourdfpy's defaults for attributes missing from <inertia>
+_INERTIA_DEFAULTS = (
+    ("ixx", "1"),
+    ("ixy", "0"),
+    ("ixz", "0"),
+    ("iyy", "1"),
+    ("iyz", "0"),
+    ("izz", "1"),
+)
+_SHAPE_FIELDS = {
+    "box": (("size", 3),),
+    "cylinder": (("radius", 1), ("length", 1)),
+    "sphere": (("radius", 1),),
+    "capsule": (("radius", 1), ("length", 1)),
+}
+
+
+def _read_link(xml: ET.Element) -> _Link:
+    """A link's name, <inertial> and geometry, read and checked for completeness."""
+    name = _required(xml, "name", "a <link>")
+    node = xml.find("inertial")
+    inertial = None
+    if node is not None:
+        origin = node.find("origin")
+        mass_node, inertia_node = node.find("mass"), node.find("inertia")
+        mass = _number(mass_node, "value", "0") if mass_node is not None else 0.0
+        i = {key: _number(inertia_node, key, default) for key, default in _INERTIA_DEFAULTS}
+        inertia = (
+            np.zeros((3, 3))
+            if inertia_node is None
+            else np.array(
+                [
+                    [i["ixx"], i["ixy"], i["ixz"]],
+                    [i["ixy"], i["iyy"], i["iyz"]],
+                    [i["ixz"], i["iyz"], i["izz"]],
+                ],
+                dtype=float,
+            )
+        )
+        inertial = _Inertial(float(mass or 0.0), inertia, _numbers(origin, "xyz", 3, "0 0 0"))
+        _numbers(origin, "rpy", 3, "0 0 0")
+    for tag in ("visual", "collision"):
+        for shape in xml.findall(f"{tag}/geometry/*"):
+            _check_geometry(shape, name)
+    return _Link(name, inertial)
+
+
+def _check_geometry(shape: ET.Element, link: str) -> None:
+    """A <visual>/<collision> shape must carry its numbers (a mesh, its file name)."""
+    if shape.tag == "mesh":
+        _required(shape, "filename", f"a <mesh> of link {link!r}")
+        if shape.get("scale") is not None:
+            _numbers(shape, "scale", 3, "1 1 1")
+        return
+    for key, count in _SHAPE_FIELDS.get(shape.tag, ()):
+        if shape.get(key) is None:
+            raise _UnreadableError(f"a <{shape.tag}> of link {link!r} misses its {key!r} attribute")
+        _numbers(shape, key, count, "")
+
+
+def _read_joint(xml: ET.Element) -> _Joint:
+    """A joint's name, type, parent, child, origin, axis, limits and mimic, read and checked."""
+    name = _required(xml, "name", "a <joint>")
+    kind = xml.get("type", "")
+    if kind not in JOINT_TYPES:
+        allowed = ", ".join(JOINT_TYPES)
+        raise _UnreadableError(f"joint {name!r} has type {kind!r} (allowed: {allowed})")
+    parent, child = xml.find("parent"), xml.find("child")
+    if parent is None or child is None:
+        raise _UnreadableError(f"joint {name!r} lacks a <parent> or <child>")
+    origin = xml.find("origin")
+    limit_node = xml.find("limit")
+    limit = None
+    if limit_node is not None:
+        limit = _Limit(
+            _number(limit_node, "lower", None),
+            _number(limit_node, "upper", None),
+            _number(limit_node, "effort", None),
+            _number(limit_node, "velocity", None),
+        )
+        if limit.effort is None or limit.velocity is None:
+            raise _UnreadableError(f"the <limit> of joint {name!r} needs 'effort' and 'velocity'")
+    if kind in ("revolute", "prismatic") and (
+        limit is None or limit.lower is None or limit.upper is None
+    ):
+        raise _UnreadableError(f"{kind} joint {name!r} needs a <limit> with 'lower' and 'upper'")
+    return _Joint(
+        name,
+        kind,
+        _required(parent, "link", f"the <parent> of joint {name!r}"),
+        _required(child, "link", f"the <child> of joint {name!r}"),
+        np.concatenate([_numbers(origin, "xyz", 3, "0 0 0"), _numbers(origin, "rpy", 3, "0 0 0")]),
+        _numbers(xml.find("axis"), "xyz", 3, "1 0 0"),
+        limit,
+        xml.find("mimic") is not None,
+    )
+
+
+def check_urdf(path: str | Path, locked: Iterable[str] = ()) -> None:
+    """Parse and validate a URDF before Pinocchio reads it.
+
+    The structure: XML with a named <robot> root, named links and joints of the URDF types,
+    parents and children, numeric attributes of the right length, limits where revolute and
+    prismatic joints need them, complete geometry; and: at least one movable joint, no
+    floating or planar joint, no kinematic loop, physical inertials (finite mass in [0, 1e6]
+    kg, a positive semi-definite inertia obeying the triangle inequality, a centre of mass
+    within 1 km), finite joint origins, non-zero axes and consistent limits. Warns about moving
+    links without <inertial> and about mimic joints (loaded as independent joints) not in
+    `locked`.
 
     Raises:
         RobotLoadError: if the file cannot be parsed or any check fails; the message lists the
             problems.
     """
-    _check_tree(Path(path))
-    urdf = read_urdf(path)
-    if not urdf.validate():
-        raise RobotLoadError(f"{path} is not a valid URDF: {'; '.join(map(str, urdf.errors))}")
-    movable = [j.name for j in urdf.robot.joints if j.type != "fixed"]
+    path = Path(path)
+    root = _check_tree(path)
+    try:
+        _required(root, "name", "the <robot> tag")
+        links = [_read_link(x) for x in root.findall("link")]
+        joints = [_read_joint(x) for x in root.findall("joint")]
+    except _UnreadableError as exc:
+        raise RobotLoadError(f"{path} is not a valid URDF: {exc}") from None
+    movable = [j.name for j in joints if j.type != "fixed"]
     if not movable:
         raise RobotLoadError(f"{path} has no movable joint: smc_pin controls arms")
-    floating = [j.name for j in urdf.robot.joints if j.type in ("floating", "planar")]
+    floating = [j.name for j in joints if j.type in ("floating", "planar")]
     if floating:
         raise RobotLoadError(
             f"{path}: joints {floating} are floating or planar; smc_pin is for fixed-base arms"
         )
-    problems = [p for link in urdf.robot.links for p in _link_problems(link)]
-    problems += [p for joint in urdf.robot.joints for p in _joint_problems(joint)]
+    problems = [p for link in links for p in _link_problems(link)]
+    problems += [p for joint in joints for p in _joint_problems(joint)]
     if problems:
         raise RobotLoadError(f"{path} is not a physical arm: " + "; ".join(problems))
-    bare = [link.name for link in urdf.robot.links if link.inertial is None]
-    children = {j.child for j in urdf.robot.joints if j.type != "fixed"}
-    moving_bare = [name for name in bare if name in children]
+    children = {j.child for j in joints if j.type != "fixed"}
+    moving_bare = [link.name for link in links if link.inertial is None and link.name in children]
     if moving_bare:
         warnings.warn(
             f"{path}: links {moving_bare} have no <inertial>; if a moving body has no mass and "
@@ -81,22 +267,17 @@ def check_urdf(path: str | Path, locked: Iterable[str] = ()) -> yourdfpy.URDF:
             stacklevel=3,
         )
     locked_names = set(locked)
-    mimic = [
-        j.name for j in urdf.robot.joints if j.mimic is not None and j.name not in locked_names
-    ]
+    mimic = [j.name for j in joints if j.mimic and j.name not in locked_names]
     if mimic:
         warnings.warn(
             f"{path}: mimic joints {mimic} are loaded as independent joints (Pinocchio's torque "
             "regressor does not support mimic joints); lock them with locked_joints if needed",
             stacklevel=3,
         )
-    return urdf
 
 
-def _check_tree(path: Path) -> None:
-    """A URDF's joints must form a tree: one root link, one parent joint per other link."""
-    import xml.etree.ElementTree as ET
-
+def _check_tree(path: Path) -> ET.Element:
+    """Parse the XML; the joints must form a tree: one root link, one parent joint per link."""
     if not path.is_file():
         raise RobotLoadError(f"URDF file not found: {path}")
     try:
@@ -130,6 +311,7 @@ def _check_tree(path: Path) -> None:
             if link in seen:
                 raise RobotLoadError(f"{path}: kinematic loop through link {link!r}")
             seen.add(link)
+    return root
 
 
 MAX_MASS = 1e6  # [kg]
@@ -144,21 +326,19 @@ def _finite(values: object) -> bool:
     return bool(np.all(np.isfinite(arr)))
 
 
-def _link_problems(link: yourdfpy.Link) -> list[str]:
+def _link_problems(link: _Link) -> list[str]:
     """What is unphysical in a link's <inertial>: mass, inertia, origin."""
     inertial = link.inertial
     if inertial is None:
         return []
-    name = link.name
-    mass = inertial.mass if inertial.mass is not None else 0.0
+    name, mass = link.name, inertial.mass
     out = []
     if not _finite(mass) or not 0.0 <= float(mass) <= MAX_MASS:
         out.append(f"link {name!r} has mass {mass!r} (allowed: 0 to {MAX_MASS:g} kg)")
-    inertia = np.zeros((3, 3)) if inertial.inertia is None else inertial.inertia
-    if not _finite(inertia) or np.shape(inertia) != (3, 3):
+    mat = inertial.inertia
+    if not _finite(mat):
         out.append(f"link {name!r} has a non-finite inertia")
     else:
-        mat = np.asarray(inertia, dtype=float)
         scale = max(1.0, float(np.max(np.abs(mat))))
         if scale > MAX_MASS * MAX_LENGTH:  # before eigvalsh, which overflows on huge values
             out.append(f"link {name!r} has an inertia above {MAX_MASS * MAX_LENGTH:g} kg·m²")
@@ -168,21 +348,19 @@ def _link_problems(link: yourdfpy.Link) -> list[str]:
                 out.append(f"link {name!r} has an inertia that is not positive semi-definite")
             elif eig.sum() > 0 and 2.0 * eig.max() > eig.sum() * (1 + 1e-6) + 1e-12:
                 out.append(f"link {name!r} violates the triangle inequality of principal inertias")
-    origin = np.eye(4) if inertial.origin is None else inertial.origin
-    if not _finite(origin) or float(np.max(np.abs(np.asarray(origin)[:3, 3]))) > MAX_LENGTH:
+    if not _finite(inertial.com) or float(np.max(np.abs(inertial.com))) > MAX_LENGTH:
         out.append(f"link {name!r} has its centre of mass farther than {MAX_LENGTH:g} m or NaN")
     return out
 
 
-def _joint_problems(joint: yourdfpy.Joint) -> list[str]:
+def _joint_problems(joint: _Joint) -> list[str]:
     """What is unphysical in a joint: axis, origin, limits."""
     out = []
     name = joint.name
-    origin = np.eye(4) if joint.origin is None else joint.origin
-    if not _finite(origin) or float(np.max(np.abs(np.asarray(origin)[:3, 3]))) > MAX_LENGTH:
+    if not _finite(joint.origin) or float(np.max(np.abs(joint.origin[:3]))) > MAX_LENGTH:
         out.append(f"joint {name!r} has an origin farther than {MAX_LENGTH:g} m or NaN")
     if joint.type in ("revolute", "continuous", "prismatic"):
-        axis = np.array([1.0, 0.0, 0.0]) if joint.axis is None else joint.axis
+        axis = joint.axis
         if not _finite(axis) or float(np.linalg.norm(axis)) < 1e-9:
             out.append(f"joint {name!r} has a zero or non-finite axis {axis}")
     limit = joint.limit
@@ -227,6 +405,8 @@ def write_payload_urdf(
         InputError: on a non-positive mass, a wrong offset shape or an unknown link (the
             message lists the links).
     """
+    import yourdfpy
+
     if not np.isfinite(mass) or mass <= 0:
         raise InputError(f"payload mass must be > 0 kg, got {mass!r}")
     lever = as_vector(offset, 3, "payload offset")
