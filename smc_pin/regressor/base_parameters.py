@@ -11,7 +11,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 
 from smc_pin.errors import ConfigurationError
 
@@ -59,6 +58,8 @@ def identify_base_parameters(stacked: np.ndarray, tolerance: float = 1e-8) -> Ba
         raise ConfigurationError(
             f"need at least {cols} stacked rows to identify base parameters, got {rows}"
         )
+    import scipy.linalg  # 0.12 s to import, needed once per base-basis regressor
+
     _, r, perm = scipy.linalg.qr(stacked, mode="economic", pivoting=True)
     diag = np.abs(np.diag(r))
     if diag[0] == 0.0:

@@ -7,7 +7,6 @@ import math
 import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
-from scipy.interpolate import CubicSpline
 
 from smc_pin._validation import as_positive_vector
 from smc_pin.errors import ConfigurationError
@@ -324,6 +323,8 @@ class WaypointTrajectory(JointTrajectory):
                 step = pin.difference(model, self._waypoints[k - 1], self._waypoints[k])
                 offsets[k] = offsets[k - 1] + np.asarray(step, dtype=float)
         self._offsets = offsets
+        from scipy.interpolate import CubicSpline  # scipy.interpolate: 0.15 s, only here
+
         self._spline = CubicSpline(ts, offsets, axis=0, bc_type="clamped")
 
     @property
