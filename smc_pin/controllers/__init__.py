@@ -15,7 +15,7 @@ from smc_pin.controllers.joint_smc import JointSMC
 from smc_pin.controllers.law import BoundEstimationLaw, RobustGains, sat
 from smc_pin.controllers.smc_base import SlidingModeController
 from smc_pin.controllers.task_computed_torque import TaskComputedTorque
-from smc_pin.controllers.task_space import TASK_MODES, TaskSpace, as_pose
+from smc_pin.controllers.task_space import TASK_MODES, TaskSpace, as_pose, log3
 
 __all__ = [
     "TASK_MODES",
@@ -35,5 +35,6 @@ __all__ = [
     "TaskController",
     "TaskSpace",
     "as_pose",
+    "log3",
     "sat",
 ]

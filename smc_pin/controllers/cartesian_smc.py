@@ -28,7 +28,13 @@ from smc_pin._validation import as_gain_matrix, as_vector, check_dt
 from smc_pin.controllers.base import TaskController
 from smc_pin.controllers.law import RobustGains
 from smc_pin.controllers.smc_base import SlidingModeController
-from smc_pin.controllers.task_space import TaskSpace, _damped_inverse, _task_error
+from smc_pin.controllers.task_space import (
+    _NOT_ROTATION,
+    TaskSpace,
+    _check_target,
+    _damped_inverse,
+    _task_error,
+)
 from smc_pin.errors import ConfigurationError, InputError
 from smc_pin.regressor import Regressor, SlotineLiRegressor
 from smc_pin.robot import Robot
@@ -260,7 +266,7 @@ class CartesianSMC(SlidingModeController, TaskController):
         if bad >= 0:
             names = ("q", "v", "xdot_d", "xddot_d", "x_d")
             if bad == 5:
-                raise InputError("the rotation of x_d is not a rotation matrix")
+                raise InputError(_NOT_ROTATION)
             raise InputError(f"{names[bad]} must be finite")
         if fresh_posture:
             task.posture = qa.copy()
@@ -302,25 +308,9 @@ def _cartesian_reference(
             if not np.isfinite(x):
                 return idx
     pose = flags[_POSE] == 1
-    for x in target.ravel():
-        if not np.isfinite(x):
-            return 4
-    if pose:
-        for i in range(3):
-            for j in range(3):
-                dot = 0.0
-                for c in range(3):
-                    dot += target[c, i] * target[c, j]
-                if abs(dot - (1.0 if i == j else 0.0)) > 1e-6:
-                    return 5
-        R = target[:3, :3]
-        det = (
-            R[0, 0] * (R[1, 1] * R[2, 2] - R[1, 2] * R[2, 1])
-            - R[0, 1] * (R[1, 0] * R[2, 2] - R[1, 2] * R[2, 0])
-            + R[0, 2] * (R[1, 0] * R[2, 1] - R[1, 1] * R[2, 0])
-        )
-        if det < 0.0:
-            return 5
+    bad_target = _check_target(target, pose)
+    if bad_target:
+        return 3 + bad_target  # 4: not finite, 5: not a rotation
     k, nv = J.shape
     error, xdot_err, x_r = task_rows[0], task_rows[1], task_rows[2]
     v_r, a_r, s = refs[0], refs[1], refs[2]

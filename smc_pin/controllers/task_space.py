@@ -135,6 +135,7 @@ class TaskSpace:
         self._null = np.zeros((nv, nv))
         self._svd_work = svd_work(k, nv)
         self.info = np.array([np.inf, 0.0])  # (σ_min, λ) of the last inverse
+        self._zero_twist = np.zeros(6)
         self.reset()
 
     def reset(self) -> None:
@@ -235,11 +236,14 @@ class TaskSpace:
     def error_at(self, q: npt.ArrayLike, x_d: Any) -> np.ndarray:
         """The task error `(k,)` at configuration `q` against `x_d`, leaving the state alone."""
         qa = as_vector(q, self.robot.nq, "q")
-        target, _, _ = self.reference(x_d, np.zeros(6), np.zeros(6))
+        pose = self.mode == "pose"
+        target = self.reference(x_d, self._zero_twist, self._zero_twist, finite=False)[0]
+        bad = _check_target(target, pose)
+        if bad:
+            raise InputError("x_d must be finite" if bad == 1 else _NOT_ROTATION)
         pin.framesForwardKinematics(self._model, self._fk_data, qa)
         out = np.empty(self.dim)
-        placement = self._fk_data.oMf[self.frame_id].homogeneous
-        _task_error(placement, self.target_array(target), self.rows, self.mode == "pose", out)
+        _task_error(self._fk_data.oMf[self.frame_id].homogeneous, target, self.rows, pose, out)
         return out
 
     def frame_position(self, q: npt.ArrayLike) -> np.ndarray:
@@ -292,6 +296,36 @@ class TaskSpace:
 
 
 # --- kernels -------------------------------------------------------------------------------
+_NOT_ROTATION = "the rotation of x_d is not a rotation matrix"
+
+
+@jit
+def _check_target(target: np.ndarray, pose: bool) -> int:
+    """0 for a usable target; 1 if not finite; 2 if a pose's rotation is not one.
+
+    A rotation: columns orthonormal to 1e-6 and det > 0 (what `as_pose` checks). `target` is
+    a 4×4 pose or a `(1, k)` point, as `TaskSpace.reference(..., finite=False)` gives it.
+    """
+    for x in target.ravel():
+        if not np.isfinite(x):
+            return 1
+    if not pose:
+        return 0
+    for i in range(3):
+        for j in range(3):
+            dot = 0.0
+            for c in range(3):
+                dot += target[c, i] * target[c, j]
+            if abs(dot - (1.0 if i == j else 0.0)) > 1e-6:
+                return 2
+    det = (
+        target[0, 0] * (target[1, 1] * target[2, 2] - target[1, 2] * target[2, 1])
+        - target[0, 1] * (target[1, 0] * target[2, 2] - target[1, 2] * target[2, 0])
+        + target[0, 2] * (target[1, 0] * target[2, 1] - target[1, 1] * target[2, 0])
+    )
+    return 2 if det < 0.0 else 0
+
+
 @jit
 def log3(R: np.ndarray, out: np.ndarray) -> None:
     """The SO(3) logarithm `(3,)` [rad] of the rotation `R` `(3, 3)`, into `out`.
