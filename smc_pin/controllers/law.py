@@ -239,7 +239,8 @@ class BoundEstimationLaw:
         With `inertia_scaled`, `K_d = L K_rel Lᵀ` (`M = L Lᵀ`, `K_rel` the `Kd` given, per unit
         inertia [1/s]; `k M` when `K_rel = k I`): the same bandwidth on every joint whatever
         its inertia. The layer bandwidth (`layer_bandwidth`) is measured against the same `M`.
-        `gains=False` takes `M` for the layer bandwidth only.
+        `gains=False` takes `M` for the layer bandwidth only. Only the upper triangle of `M` is
+        read (what `pin.crba` fills).
 
         Raises:
             ConfigurationError: if `M` is not positive definite.
