@@ -922,3 +922,27 @@ def test_periodic_drift_of_synthetic_motions():
     short = dataclasses.replace(periodic, t=t[:100], q=wave[:100])
     with pytest.raises(InputError, match="two periods"):
         periodic_drift(short, period)
+
+
+def test_posture_on_continuous_joints_and_rejected_step_keeps_it():
+    """Off vector spaces the posture error is `pin.difference(q_p, q)`; a rejected step leaves
+    it as it was (it is computed before the checks, written after them)."""
+    robot = cached_robot("double_pendulum_continuous")
+    frame = robot.end_effector_frame
+    q_p = robot.configuration([3.0, -2.9])
+    ctrl = CartesianSMC(
+        SlotineLiRegressor(robot), frame, "position", axes=(0,), Lambda=3.0, Kd=2.0,
+        Gamma=0.1, eta0=0.1, posture=q_p,
+    )  # fmt: skip
+    assert ctrl.redundant
+    q = robot.configuration([-3.0, 2.8])  # across ±π from the posture
+    x_d = frame_pose(robot, q, frame).translation[[0]]
+    ctrl.step(q, np.zeros(2), x_d, np.zeros(1), np.zeros(1), 1e-3)
+    expected = pin.difference(robot.model, q_p, q)
+    np.testing.assert_allclose(ctrl.posture_error, expected, atol=1e-12)
+    assert np.all(np.abs(expected) < math.pi)
+    bad = q.copy()
+    bad[0] = np.nan
+    with pytest.raises(InputError, match="q must be finite"):
+        ctrl.step(bad, np.zeros(2), x_d, np.zeros(1), np.zeros(1), 1e-3)
+    np.testing.assert_allclose(ctrl.posture_error, expected, atol=1e-12)

@@ -256,8 +256,8 @@ class CartesianSMC(SlidingModeController, TaskController):
         redundant = task.redundant
         fresh_posture = redundant and task.posture is None  # taken from q once q is checked
         posture = qa if task.posture is None else task.posture
-        if redundant and not self.robot.vector_space:
-            task.posture_error[:] = pin.difference(self.robot.model, posture, qa)
+        if redundant and not self.robot.vector_space:  # the kernel copies it once q is checked
+            posture = np.asarray(pin.difference(self.robot.model, posture, qa))
         bad = _cartesian_reference(
             qa, va, xd_dot, xd_ddot, target, placement, J, dJ, task.rows,
             self.Lambda, posture, self._consts, self._flags, self._task_rows, task._pinv,
@@ -300,8 +300,9 @@ def _cartesian_reference(
 
     First checks every input (finite; a pose target's rotation orthonormal to 1e-6 with
     det > 0) and returns the index of the first bad one (0 q, 1 v, 2 ẋ_d, 3 ẍ_d, 4 x_d,
-    5 x_d's rotation) before writing anything; −1 when done. `task_rows (3, k)` receives
-    `x̃`, `ẋ̃` and scratch, `info` `(σ_min, λ)`.
+    5 x_d's rotation) before writing anything; −1 when done. `posture` is `q_p` on a vector
+    space, else `pin.difference(q_p, q)`. `task_rows (3, k)` receives `x̃`, `ẋ̃` and scratch,
+    `info` `(σ_min, λ)`.
     """
     for idx, arr in enumerate((q, v, xd_dot, xd_ddot)):
         for x in arr:
@@ -333,9 +334,8 @@ def _cartesian_reference(
         v_r[j] = acc
     redundant = flags[_REDUNDANT] == 1
     if redundant:
-        if flags[_VECTOR_SPACE] == 1:
-            for j in range(nv):
-                posture_error[j] = q[j] - posture[j]  # q ⊖ q_p
+        for j in range(nv):  # q ⊖ q_p; `posture` is already the difference off vector spaces
+            posture_error[j] = q[j] - posture[j] if flags[_VECTOR_SPACE] == 1 else posture[j]
         gain = consts[_POSTURE_GAIN]
         for j in range(nv):  # q̇_r −= k_n N (q ⊖ q_p)
             acc = 0.0
