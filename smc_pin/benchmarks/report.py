@@ -192,9 +192,11 @@ def _markdown(
         "",
         "## Timing",
         "",
-        "Per call, in one process, interleaved rounds; ratio = median ÷ median of three "
+        "Per call, in one process, in 20 interleaved rounds; ratio = step ÷ three "
         "`computeJointTorqueRegressor` calls (the polarization's count, the reference of the "
-        "targets); the step itself makes two (docs/regressor.md), timed as "
+        "targets), the median over the rounds of the ratio of the two medians in each round "
+        "(a slow spell of the shared machine then cancels); the step itself makes two "
+        "(docs/regressor.md), timed as "
         "`2 x computeJointTorqueRegressor`. Steps include input checks. The arithmetic of a "
         "step is compiled (numba, `smc_pin/_jit.py`); the rest is Pinocchio and the Python "
         "calls between.",

@@ -68,7 +68,8 @@ class TimingRow:
         operation: what was timed.
         median_us: median time per call [µs].
         p99_us: 99th percentile [µs].
-        ratio: median ÷ the median of three regressor calls on the same robot.
+        ratio: step ÷ three regressor calls on the same robot: the median over the rounds of
+            the ratio of their medians in that round.
     """
 
     robot: str
@@ -118,22 +119,26 @@ def _stepper(
 
 
 def _time(
-    calls: dict[str, Callable[[], Any]], repeats: int, rounds: int = 5
+    calls: dict[str, Callable[[], Any]], repeats: int, rounds: int = 20
 ) -> dict[str, np.ndarray]:
-    """Per-call times [s] of each callable, measured in interleaved rounds."""
-    samples: dict[str, list[float]] = {name: [] for name in calls}
+    """Per-call times [s] of each callable, `(rounds, repeats // rounds)`, in interleaved rounds.
+
+    Each round times every callable in turn, so a slow spell of a shared machine falls on all
+    of them alike; ratios are taken round by round (`time_robot`).
+    """
     per_round = max(1, repeats // rounds)
+    samples = {name: np.empty((rounds, per_round)) for name in calls}
     clock = time.perf_counter
     for fn in calls.values():
         fn()  # warm up
-    for _ in range(rounds):
+    for r in range(rounds):
         for name, fn in calls.items():
-            out = samples[name]
-            for _ in range(per_round):
+            out = samples[name][r]
+            for i in range(per_round):
                 t0 = clock()
                 fn()
-                out.append(clock() - t0)
-    return {name: np.asarray(v) for name, v in samples.items()}
+                out[i] = clock() - t0
+    return samples
 
 
 def time_robot(robot: Robot, repeats: int = 2000, controllers: bool = True) -> list[TimingRow]:
@@ -187,7 +192,7 @@ def time_robot(robot: Robot, repeats: int = 2000, controllers: bool = True) -> l
         tct = TaskComputedTorque(robot, frame, "pose", Kp=100.0, Kd=20.0)
         calls["TaskComputedTorque step (pose)"] = lambda: tct.step(q, v, pose, twist, twist, 1e-3)
     times = _time(calls, repeats)
-    reference = float(np.median(times[REFERENCE]))
+    reference = np.median(times[REFERENCE], axis=1)  # per round
     return [
         TimingRow(
             robot.name,
@@ -195,7 +200,7 @@ def time_robot(robot: Robot, repeats: int = 2000, controllers: bool = True) -> l
             name,
             1e6 * float(np.median(t)),
             1e6 * float(np.percentile(t, 99)),
-            float(np.median(t)) / reference,
+            float(np.median(np.median(t, axis=1) / reference)),  # the median round's ratio
         )
         for name, t in times.items()
     ]
