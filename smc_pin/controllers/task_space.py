@@ -54,12 +54,12 @@ def as_pose(x: Any, name: str = "x_d") -> pin.SE3:
             raise InputError(f"{name} must be a pin.SE3 or a 4x4 matrix, got {x!r}") from None
         if mat.shape != (4, 4):
             raise InputError(f"{name} must be a pin.SE3 or a 4x4 matrix, got shape {mat.shape}")
-    if not np.all(np.isfinite(mat)):
+    bad = _check_target(np.ascontiguousarray(mat), True)  # the rule the kernels apply
+    if bad == 1:
         raise InputError(f"{name} must be finite")
-    rot = mat[:3, :3]
-    if not np.allclose(rot.T @ rot, np.eye(3), atol=1e-6) or np.linalg.det(rot) < 0:
+    if bad == 2:
         raise InputError(f"the rotation of {name} is not a rotation matrix")
-    return x if isinstance(x, pin.SE3) else pin.SE3(rot.copy(), mat[:3, 3].copy())
+    return x if isinstance(x, pin.SE3) else pin.SE3(mat[:3, :3].copy(), mat[:3, 3].copy())
 
 
 class TaskSpace:
@@ -303,7 +303,7 @@ _NOT_ROTATION = "the rotation of x_d is not a rotation matrix"
 def _check_target(target: np.ndarray, pose: bool) -> int:
     """0 for a usable target; 1 if not finite; 2 if a pose's rotation is not one.
 
-    A rotation: columns orthonormal to 1e-6 and det > 0 (what `as_pose` checks). `target` is
+    A rotation: columns orthonormal to 1e-6 and det > 0 (`as_pose` applies it too). `target` is
     a 4×4 pose or a `(1, k)` point, as `TaskSpace.reference(..., finite=False)` gives it.
     """
     for x in target.ravel():

@@ -51,7 +51,6 @@ class _Plant:
         self.nv = nv
         # one work array for the stage kernel, rows named by the _W_* constants
         self._work = np.zeros((_W_ROWS, nv))
-        self._acc = self._work[_W_ACC : _W_ACC + 4]  # a1..a4
         self._vel = self._work[_W_VEL : _W_VEL + 4]  # v1 = v, v2..v4
         self._dq = self._work[_W_DQ]
         self._tau = self._work[_W_TAU]
