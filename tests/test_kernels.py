@@ -16,8 +16,8 @@ import pytest
 from smc_pin import ConfigurationError
 from smc_pin.controllers import BoundEstimationLaw
 from smc_pin.controllers.task_space import _damped_inverse, log3, svd_work
+from smc_pin.plants import PinocchioPlant
 from smc_pin.simulation import Friction
-from smc_pin.simulation.simulator import _Plant
 
 from .conftest import cached_robot
 
@@ -164,7 +164,7 @@ def test_rk4_step_matches_a_plain_rk4(friction):
     v2, v3, v4 = v + 0.5 * h * a1, v + 0.5 * h * a2, v + h * a3
     q_ref = q + h / 6.0 * (v + 2 * v2 + 2 * v3 + v4)
     v_ref = v + h / 6.0 * (a1 + 2 * a2 + 2 * a3 + a4)
-    q_next, v_next = _Plant(robot, friction, None).rk4(0.0, q, v, u, h)
+    q_next, v_next = PinocchioPlant(robot, friction=friction).rk4(0.0, q, v, u, h)
     np.testing.assert_allclose(q_next, q_ref, rtol=0, atol=1e-14)
     np.testing.assert_allclose(v_next, v_ref, rtol=1e-13, atol=1e-12)
 

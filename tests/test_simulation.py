@@ -554,7 +554,7 @@ class NaNTorque(ZeroTorque):
 
 def test_nan_torque_is_reported_as_divergence():
     robot = cached_robot("su_leung_2link")
-    with pytest.raises(SimulationError, match=r"t = 0\.0010 s.*'joint1'.*not finite"):
+    with pytest.raises(SimulationError, match=r"t = 0\.0000 s.*'joint1'.*not finite"):
         simulate(
             robot,
             NaNTorque(robot),
@@ -667,6 +667,7 @@ def test_save_load_round_trip(tmp_path, controller):
         "gains": [1.0, 2.5],
         "nested": {"a": 1, "b": None},
         "integrator": "rk4",
+        "plant": "pinocchio",
     }
     for name in ("run", "run.npz", "run.v1"):
         path = res.save(tmp_path / name)

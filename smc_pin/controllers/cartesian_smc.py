@@ -26,6 +26,8 @@ import pinocchio as pin
 from smc_pin._jit import jit
 from smc_pin._validation import as_gain_matrix, as_vector, check_dt
 from smc_pin.controllers.base import TaskController
+from smc_pin.controllers.estimator import StateEstimator, lead_task_reference
+from smc_pin.controllers.gains import SensorSpec, auto_joint_gains
 from smc_pin.controllers.law import RobustGains
 from smc_pin.controllers.smc_base import SlidingModeController
 from smc_pin.controllers.task_space import (
@@ -65,7 +67,7 @@ class CartesianSMC(SlidingModeController, TaskController):
             configuration at the first step after construction or `reset()`.
         posture_gain: k_n > 0 [1/s].
         layer_bandwidth, layer_inertia, inertia_scaled, torque_limit, adaptive, eta_max,
-            leakage: as for `JointSMC`.
+            leakage, estimator: as for `JointSMC`.
 
     Raises:
         ConfigurationError: on an unknown mode, bad axes, bad gains.
@@ -97,6 +99,7 @@ class CartesianSMC(SlidingModeController, TaskController):
         adaptive: bool = True,
         eta_max: npt.ArrayLike | None = None,
         leakage: float = 0.0,
+        estimator: StateEstimator | None = None,
     ) -> None:
         super().__init__(
             regressor,
@@ -113,6 +116,7 @@ class CartesianSMC(SlidingModeController, TaskController):
             adaptive=adaptive,
             eta_max=eta_max,
             leakage=leakage,
+            estimator=estimator,
         )
         self.task = TaskSpace(
             self.robot,
@@ -143,6 +147,8 @@ class CartesianSMC(SlidingModeController, TaskController):
         frame: str,
         mode: str = "position",
         control_dt: float = 1e-3,
+        *,
+        sensor: SensorSpec | None = None,
         **overrides: Any,
     ) -> CartesianSMC:
         """Gains from the model and the control period, as `JointSMC.auto` (docs/gains.md).
@@ -150,15 +156,14 @@ class CartesianSMC(SlidingModeController, TaskController):
         Λ, K_d, Γ, η̂(0), the boundary layer and its bandwidth, the nominal parameters and the
         torque limits are those of `JointSMC.auto` (Λ applies to the task error); the posture
         gain is `min(5, 0.005 / dt)` [1/s]. Overrides win; `q_ref` sets where the regressor's
-        column scales are measured.
+        column scales are measured. `sensor` (a `SensorModel`) builds the delay-compensating
+        observer in, as for `JointSMC.auto`.
         """
-        from smc_pin.controllers.gains import auto_joint_gains
-
         if isinstance(regressor, Robot):
             regressor = SlotineLiRegressor(regressor, "base")
         dt = check_dt(control_dt, "control_dt")
         q_ref = overrides.pop("q_ref", None)
-        gains = auto_joint_gains(regressor, dt, q_ref=q_ref)
+        gains = auto_joint_gains(regressor, dt, q_ref=q_ref, sensor=sensor)
         gains["posture_gain"] = min(5.0, 0.005 / dt)
         allowed = set(inspect.signature(cls.__init__).parameters) - {"self", "regressor"}
         unknown = set(overrides) - allowed
@@ -247,9 +252,14 @@ class CartesianSMC(SlidingModeController, TaskController):
         Raises:
             InputError: on a wrong shape, a NaN or Inf, a non-rotation, or `dt <= 0`.
         """
+        task = self.task
+        estimator = self.estimator
+        if estimator is not None:  # the reference is checked before the estimator moves
+            checked = task.reference(x_d, xdot_d, xddot_d)
+            x_d, xdot_d, xddot_d = lead_task_reference(*checked, estimator.lead)
+            q, v = estimator.update(q, v)
         qa = as_vector(q, self.nq, "q", finite=False)
         va = as_vector(v, self.nv, "v", finite=False)
-        task = self.task
         target, xd_dot, xd_ddot = task.reference(x_d, xdot_d, xddot_d, finite=False)
         h = check_dt(dt)
         J, dJ, placement = task.jacobians(qa, va)
@@ -270,7 +280,10 @@ class CartesianSMC(SlidingModeController, TaskController):
             raise InputError(f"{names[bad]} must be finite")
         if fresh_posture:
             task.posture = qa.copy()
-        return self._apply_law(qa, va, h)  # (8)-(10)
+        u = self._apply_law(qa, va, h)  # (8)-(10)
+        if estimator is not None:
+            estimator.commanded(u)
+        return u
 
 
 @jit

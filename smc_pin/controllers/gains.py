@@ -2,16 +2,89 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
 from smc_pin._validation import as_vector
+from smc_pin.controllers.state_observer import StateObserver
+from smc_pin.errors import ConfigurationError
 from smc_pin.regressor import Regressor
+from smc_pin.robot import Robot
 
-__all__ = ["auto_joint_gains", "parameter_scales", "regressor_column_scales"]
+__all__ = [
+    "SensorSpec",
+    "auto_estimator",
+    "auto_joint_gains",
+    "observer_bandwidth",
+    "parameter_scales",
+    "regressor_column_scales",
+]
+
+
+class SensorSpec(Protocol):
+    """What `auto` reads of a sensor: `smc_pin.sensing.SensorModel` has these fields."""
+
+    @property
+    def position_resolution(self) -> float | None:
+        """Encoder step [rad], or None for exact positions."""
+
+    @property
+    def velocity(self) -> str:
+        """`"measured"` or `"difference"`."""
+
+    @property
+    def velocity_cutoff_hz(self) -> float | None:
+        """Low-pass cutoff on the velocity [Hz], or None."""
+
+    @property
+    def noise(self) -> object:
+        """Measurement noise, or None."""
+
+    @property
+    def delay_periods(self) -> int:
+        """Control periods between a torque's computation and its landing."""
+
+
+def observer_bandwidth(control_dt: float) -> float:
+    """ω_o = min(450, 0.45 / T) [rad/s]: the observer's poles at `exp(−0.45) ≈ 0.64` at 1 kHz."""
+    return min(450.0, 0.45 / float(control_dt))
+
+
+def auto_estimator(
+    robot: Robot, control_dt: float, sensor: SensorSpec | None
+) -> StateObserver | None:
+    """The estimator `auto` builds into the controller for `sensor` (docs/gains.md).
+
+    None for an exact sensor (the true state, the torque applied at once) or no sensor; else a
+    `StateObserver` on the controller's model with bandwidth `observer_bandwidth(T)` that
+    predicts `sensor.delay_periods` periods ahead: it reads only the (quantized) positions, so
+    neither the velocity filter's lag nor the torque's delay reaches the law.
+
+    Raises:
+        ConfigurationError: `sensor` lacks the `SensorModel` fields.
+    """
+    if sensor is None:
+        return None
+    try:
+        delay = int(sensor.delay_periods)
+        exact = (
+            sensor.position_resolution is None
+            and sensor.velocity == "measured"
+            and sensor.velocity_cutoff_hz is None
+            and sensor.noise is None
+            and delay == 0
+        )
+    except (AttributeError, TypeError, ValueError):
+        raise ConfigurationError(
+            "sensor must be a smc_pin.sensing.SensorModel (position_resolution, velocity, "
+            f"velocity_cutoff_hz, noise, delay_periods), got {sensor!r}"
+        ) from None
+    if exact:
+        return None
+    return StateObserver(robot, control_dt, observer_bandwidth(control_dt), delay)
 
 
 def regressor_column_scales(
@@ -52,6 +125,7 @@ def auto_joint_gains(
     control_dt: float,
     *,
     q_ref: npt.ArrayLike | None = None,
+    sensor: SensorSpec | None = None,
 ) -> dict[str, Any]:
     """Every gain of `JointSMC` from the model and the control period `dt` [s].
 
@@ -65,7 +139,10 @@ def auto_joint_gains(
     - nominal parameters from the controller's URDF; η̂ bounds `abs(α − α₀)`;
     - `η̂(0)_i = 0.02 a_i` and `Γ_i = a_i / (c_i φ)`, `a_i = max(abs(α₀_i), 1e-3 max abs(α₀))`
       the parameter's scale and `c_i` the RMS of column i of Φ near `q_ref`;
-    - torque limits from the URDF's effort limits when every joint has one.
+    - torque limits from the URDF's effort limits when every joint has one;
+    - with a `sensor` that is not exact, the `StateObserver` of `auto_estimator` as the
+      controller's `estimator` (the gains above stay: the observer gives the law the state
+      they were chosen for).
     """
     dt = float(control_dt)
     robot = regressor.robot
@@ -86,4 +163,5 @@ def auto_joint_gains(
         "robust": None,
         "nominal": alpha0,
         "torque_limit": effort if has_limits else None,
+        "estimator": auto_estimator(robot, dt, sensor),
     }

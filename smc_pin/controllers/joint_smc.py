@@ -11,6 +11,8 @@ import numpy.typing as npt
 
 from smc_pin._validation import check_dt
 from smc_pin.controllers.base import JointController
+from smc_pin.controllers.estimator import StateEstimator, lead_joint_reference
+from smc_pin.controllers.gains import SensorSpec, auto_joint_gains
 from smc_pin.controllers.joint_reference import JointReference
 from smc_pin.controllers.law import RobustGains
 from smc_pin.controllers.smc_base import SlidingModeController
@@ -52,6 +54,8 @@ class JointSMC(SlidingModeController, JointController):
         adaptive: False freezes η̂ and σ̂ (classic SMC with fixed bounds, `ClassicSMC`).
         eta_max: beyond the paper: an upper bound on each η̂_i (None: none).
         leakage: beyond the paper: σ-modification rate [1/s] (0: none); docs/safety.md.
+        estimator: a `StateEstimator` between the measurement and the law (see
+            `SlidingModeController`); `auto(..., sensor=...)` builds one.
 
     Raises:
         ConfigurationError: if Λ or K_d is not positive definite (the message says which), or
@@ -75,6 +79,7 @@ class JointSMC(SlidingModeController, JointController):
         adaptive: bool = True,
         eta_max: npt.ArrayLike | None = None,
         leakage: float = 0.0,
+        estimator: StateEstimator | None = None,
     ) -> None:
         super().__init__(
             regressor,
@@ -91,6 +96,7 @@ class JointSMC(SlidingModeController, JointController):
             adaptive=adaptive,
             eta_max=eta_max,
             leakage=leakage,
+            estimator=estimator,
         )
         self._ref = JointReference(self.robot, Lambda)
         # the law reads them in place
@@ -98,7 +104,12 @@ class JointSMC(SlidingModeController, JointController):
 
     @classmethod
     def auto(
-        cls, regressor: Regressor | Robot, control_dt: float = 1e-3, **overrides: Any
+        cls,
+        regressor: Regressor | Robot,
+        control_dt: float = 1e-3,
+        *,
+        sensor: SensorSpec | None = None,
+        **overrides: Any,
     ) -> JointSMC:
         """Gains picked from the model and the control period (see docs/gains.md).
 
@@ -106,17 +117,19 @@ class JointSMC(SlidingModeController, JointController):
             regressor: the controller's regressor, or a `Robot` (a base-basis
                 `SlotineLiRegressor` is then built for it).
             control_dt: the control period [s] the gains must be stable at.
+            sensor: what the controller will be fed (a `smc_pin.sensing.SensorModel`): the
+                returned controller meets its targets when its `step` gets exactly what the
+                sensor delivers, the torque landing `sensor.delay_periods` later. A sensor
+                that is not exact builds a delay-compensating `StateObserver` into it.
             **overrides: any constructor argument (`Lambda`, `Kd`, `Gamma`, `eta0`,
                 `boundary_layer`, `robust`, `nominal`), or `q_ref`, the configuration `(nq,)`
                 at which the inertia is taken (default: neutral). Overrides win.
         """
-        from smc_pin.controllers.gains import auto_joint_gains
-
         if isinstance(regressor, Robot):
             regressor = SlotineLiRegressor(regressor, "base")
         dt = check_dt(control_dt, "control_dt")
         q_ref = overrides.pop("q_ref", None)
-        gains = auto_joint_gains(regressor, dt, q_ref=q_ref)
+        gains = auto_joint_gains(regressor, dt, q_ref=q_ref, sensor=sensor)
         allowed = set(inspect.signature(cls.__init__).parameters) - {"self", "regressor"}
         unknown = set(overrides) - allowed
         if unknown:
@@ -168,6 +181,13 @@ class JointSMC(SlidingModeController, JointController):
             InputError: on a wrong shape, a NaN or Inf, or `dt <= 0`.
         """
         h = check_dt(dt)
+        estimator = self.estimator
+        if estimator is not None:  # the reference is checked before the estimator moves
+            q_d, v_d, a_d = lead_joint_reference(self.robot, q_d, v_d, a_d, estimator.lead)
+            q, v = estimator.update(q, v)
         # q̃, q̇_r = q̇_d − Λ q̃ (6), q̈_r = q̈_d − Λ q̃̇, s = q̃̇ + Λ q̃ = q̇ − q̇_r (4)
         qa, va = self._ref.update(q, v, q_d, v_d, a_d)[:2]
-        return self._apply_law(qa, va, h)  # (8)-(10)
+        u = self._apply_law(qa, va, h)  # (8)-(10)
+        if estimator is not None:
+            estimator.commanded(u)
+        return u

@@ -14,6 +14,7 @@ import numpy as np
 import numpy.typing as npt
 
 from smc_pin.controllers.base import Controller
+from smc_pin.controllers.estimator import StateEstimator
 from smc_pin.controllers.inertia import ModelInertia
 from smc_pin.controllers.law import BoundEstimationLaw, RobustGains
 from smc_pin.errors import ConfigurationError
@@ -108,6 +109,9 @@ class SlidingModeController(Controller):
         adaptive: False freezes η̂ and σ̂ at their initial values (classic SMC, fixed bounds).
         eta_max: an upper bound on each η̂_i, or None (the paper: none); see docs/safety.md.
         leakage: σ-modification rate [1/s] pulling η̂ back to η̂(0) (0: the paper's law).
+        estimator: a `StateEstimator` run on the measured state before every step (and told
+            every torque); one that predicts (`lead > 0`) also moves the reference ahead by
+            its lead. `auto(..., sensor=...)` builds the one its gains assume.
 
     Raises:
         ConfigurationError: on a gain of the wrong shape, or a K_d that is not positive
@@ -130,6 +134,7 @@ class SlidingModeController(Controller):
         adaptive: bool = True,
         eta_max: npt.ArrayLike | None = None,
         leakage: float = 0.0,
+        estimator: StateEstimator | None = None,
     ) -> None:
         if not isinstance(regressor, Regressor):
             raise ConfigurationError(
@@ -137,6 +142,14 @@ class SlidingModeController(Controller):
             )
         self.regressor = regressor
         self.robot = regressor.robot
+        if estimator is not None and (
+            not isinstance(estimator, StateEstimator)
+            or (estimator.nq, estimator.nv) != (self.robot.nq, self.robot.nv)
+        ):
+            raise ConfigurationError(
+                f"estimator must be a StateEstimator for nq={self.robot.nq}, nv={self.robot.nv}"
+            )
+        self.estimator = estimator
         nv, m = regressor.nv, regressor.n_params
         self.law = BoundEstimationLaw(
             nv,
@@ -207,6 +220,8 @@ class SlidingModeController(Controller):
     def reset(self) -> None:
         """Restore the initial bound estimates and σ̂; zero s, q̇_r and q̈_r."""
         self.law.reset()
+        if self.estimator is not None:
+            self.estimator.reset()
         self._s[:] = 0.0
         self._v_r[:] = 0.0
         self._a_r[:] = 0.0

@@ -1,9 +1,10 @@
 """`simulate`: a controller against a plant with other parameters, at a real control rate.
 
-The plant integrates `M q̈ + C q̇ + g + u_τ = u` (eq. 15) by forward dynamics (`pin.aba`) with a
-fixed step, RK4 or semi-implicit Euler, `q` advanced by `pin.integrate` (continuous joints stay
-on their circle). The controller is sampled at its own period and its torque held (zero-order
-hold) over the plant steps in between; the default plant step is a tenth of the control period.
+The plant is any `Plant` (Pinocchio's forward dynamics by default, MuJoCo, PyBullet): it
+integrates `M q̈ + C q̇ + g + u_τ = u` (eq. 15) with a fixed step. The controller is sampled at
+its own period and its torque held (zero-order hold) over the plant steps in between; the
+default plant step is a tenth of the control period. Between the two sits a `SensorModel`
+(what the controller reads, when its torque lands) and, optionally, a `StateEstimator`.
 """
 
 from __future__ import annotations
@@ -20,165 +21,20 @@ from tqdm import tqdm
 from smc_pin._jit import jit
 from smc_pin._validation import as_vector, check_dt
 from smc_pin.controllers import Controller, JointController, TaskController
+from smc_pin.controllers.estimator import StateEstimator
 from smc_pin.errors import ConfigurationError, SimulationError
+from smc_pin.plants import INTEGRATORS, Friction, PinocchioPlant, Plant
 from smc_pin.robot import Robot
+from smc_pin.sensing import MeasurementNoise, SensorModel
 from smc_pin.simulation.result import SimulationResult
-from smc_pin.simulation.uncertainties import Friction, MeasurementNoise
 
 __all__ = ["INTEGRATORS", "simulate"]
-
-INTEGRATORS = ("rk4", "semi_implicit_euler")
 
 Reference = Callable[[float], Sequence[Any]]
 
 
-class _Plant:
-    """Forward dynamics of the plant with friction and disturbance, and one integration step.
-
-    The stage arithmetic is compiled (`_stage`, `_rk4_combine`); the dynamics are `pin.aba`.
-    """
-
-    def __init__(
-        self,
-        robot: Robot,
-        friction: Friction | None,
-        disturbance: Callable[[float], npt.ArrayLike] | None,
-    ) -> None:
-        self.model = robot.model
-        self.data = robot.model.createData()
-        self.disturbance = disturbance
-        nv = robot.nv
-        self.nv = nv
-        # one work array for the stage kernel, rows named by the _W_* constants
-        self._work = np.zeros((_W_ROWS, nv))
-        self._vel = self._work[_W_VEL : _W_VEL + 4]  # v1 = v, v2..v4
-        self._dq = self._work[_W_DQ]
-        self._tau = self._work[_W_TAU]
-        # viscous and Coulomb coefficients, resolved once (acceleration runs 4× per RK4 step)
-        self._has_friction = friction is not None
-        if friction is not None:
-            self._work[_W_VISCOUS], self._work[_W_COULOMB] = friction.coefficients(nv)
-        self._q_stage = np.empty(robot.nq)
-        self._no_acc = np.zeros(nv)
-        self.vector_space = robot.vector_space  # q ⊕ dq = q + dq exactly
-
-    def _acceleration_into(
-        self, t: float, q: np.ndarray, v: np.ndarray, u: np.ndarray, out: np.ndarray
-    ) -> None:
-        """q̈ `(nv,)` [rad/s²] under torque `u`, less friction and disturbance (eq. 15)."""
-        tau = self._tau
-        _net_torque(u, v, self._work, self._has_friction, tau)
-        if self.disturbance is not None:
-            np.subtract(tau, self.disturbance(t), out=tau)
-        out[:] = pin.aba(self.model, self.data, q, v, tau)
-
-    def acceleration(self, t: float, q: np.ndarray, v: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """q̈ `(nv,)` [rad/s²] under torque `u`, less friction and disturbance (eq. 15)."""
-        out = np.empty(self.nv)
-        self._acceleration_into(t, q, v, u, out)
-        return out
-
-    def _integrate_into(self, q: np.ndarray, dq: np.ndarray, out: np.ndarray) -> np.ndarray:
-        """`q ⊕ dq` into `out` (`pin.integrate` unless every joint is a vector space)."""
-        if self.vector_space:
-            np.add(q, dq, out=out)
-        else:
-            out[:] = pin.integrate(self.model, q, dq)
-        return out
-
-    def rk4(
-        self, t: float, q: np.ndarray, v: np.ndarray, u: np.ndarray, h: float
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """One RK4 step of `h` [s] on (q, v), `q` through `pin.integrate`; new arrays."""
-        vel, dq, q_stage, tau = self._vel, self._dq, self._q_stage, self._tau
-        model, data, work = self.model, self.data, self._work
-        has_friction, vector_space = self._has_friction, self.vector_space
-        disturbance = self.disturbance
-        a = self._no_acc  # the previous stage's q̈, stored by the next kernel call
-        for i, c in ((0, 0.0), (1, 0.5 * h), (2, 0.5 * h), (3, h)):
-            # a_{i-1} stored, v_i = v + c a_{i-1}, q_i = q ⊕ c v_{i-1}, tau = u − friction(v_i)
-            _stage(q, v, u, a, work, q_stage, i, c, has_friction, vector_space)
-            if not vector_space:
-                q_stage[:] = pin.integrate(model, q, dq)
-            if disturbance is not None:
-                np.subtract(tau, disturbance(t + c), out=tau)
-            a = pin.aba(model, data, q_stage, vel[i], tau)
-        v_next = np.empty(self.nv)
-        _rk4_combine(v, a, work, h, v_next)  # a4 stored, then the weighted sums
-        return self._integrate_into(q, dq, np.empty_like(q)), v_next
-
-    def semi_implicit_euler(
-        self, t: float, q: np.ndarray, v: np.ndarray, u: np.ndarray, h: float
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """One semi-implicit Euler step: `v += h q̈`, then `q ← q ⊕ h v`."""
-        v_next = v + h * self.acceleration(t, q, v, u)
-        return self._integrate_into(q, h * v_next, np.empty_like(q)), v_next
-
-
-# rows of the plant's work array
-_W_ACC, _W_VEL, _W_DQ, _W_TAU, _W_VISCOUS, _W_COULOMB = 0, 4, 8, 9, 10, 11
-_W_ROWS = 12
-
-
-@jit
-def _net_torque(
-    u: np.ndarray, v: np.ndarray, work: np.ndarray, has_friction: bool, out: np.ndarray
-) -> None:
-    """`u − (F_v q̇ + F_c sgn(q̇))` (eq. 15) into `out`."""
-    for j in range(u.shape[0]):
-        out[j] = u[j]
-        if has_friction:
-            out[j] -= work[_W_VISCOUS, j] * v[j] + work[_W_COULOMB, j] * np.sign(v[j])
-
-
-@jit
-def _stage(
-    q: np.ndarray,
-    v: np.ndarray,
-    u: np.ndarray,
-    a_prev: np.ndarray,
-    work: np.ndarray,
-    q_stage: np.ndarray,
-    i: int,
-    c: float,
-    has_friction: bool,
-    vector_space: bool,
-) -> None:
-    """RK4 stage `i`: store `a_{i−1}`, then `v_i = v + c a_{i−1}`, `dq = c v_{i−1}`, the torque.
-
-    `q_i = q + dq` on a vector space; `tau = u − (F_v v_i + F_c sgn(v_i))` (eq. 15).
-    """
-    vel, acc = work[_W_VEL : _W_VEL + 4], work[_W_ACC : _W_ACC + 4]
-    dq = work[_W_DQ]
-    for j in range(v.shape[0]):
-        if i == 0:
-            vel[0, j] = v[j]
-            dq[j] = 0.0
-        else:
-            acc[i - 1, j] = a_prev[j]
-            vel[i, j] = v[j] + c * a_prev[j]
-            dq[j] = c * vel[i - 1, j]
-    _net_torque(u, vel[i], work, has_friction, work[_W_TAU])
-    if vector_space:
-        for j in range(q.shape[0]):
-            q_stage[j] = q[j] + dq[j]
-
-
-@jit
-def _rk4_combine(
-    v: np.ndarray, a4: np.ndarray, work: np.ndarray, h: float, v_next: np.ndarray
-) -> None:
-    """`dq = h/6 (v1 + 2 v2 + 2 v3 + v4)`, `v_next = v + h/6 (a1 + 2 a2 + 2 a3 + a4)`."""
-    vel, acc, dq = work[_W_VEL : _W_VEL + 4], work[_W_ACC : _W_ACC + 4], work[_W_DQ]
-    w = h / 6.0
-    for j in range(v.shape[0]):
-        acc[3, j] = a4[j]
-        dq[j] = w * (vel[0, j] + 2.0 * vel[1, j] + 2.0 * vel[2, j] + vel[3, j])
-        v_next[j] = v[j] + w * (acc[0, j] + 2.0 * acc[1, j] + 2.0 * acc[2, j] + acc[3, j])
-
-
 def simulate(
-    plant: Robot,
+    plant: Robot | Plant,
     controller: Controller,
     reference: Reference,
     duration: float,
@@ -191,6 +47,8 @@ def simulate(
     friction: Friction | None = None,
     disturbance: Callable[[float], npt.ArrayLike] | None = None,
     noise: MeasurementNoise | None = None,
+    sensor: SensorModel | None = None,
+    estimator: StateEstimator | None = None,
     seed: int = 0,
     progress: bool = True,
     max_velocity: float = 1e3,
@@ -198,23 +56,35 @@ def simulate(
 ) -> SimulationResult:
     """Run `controller` on `plant` tracking `reference` for `duration` seconds.
 
+    Per control period `t_k`: the plant's true state passes the `sensor` (quantization,
+    velocity estimate, noise), then the `estimator` if given; the controller steps on what
+    comes out, against the reference at `t_k` (at `t_k + estimator.lead` with an estimator that
+    predicts); its torque enters the sensor's actuation pipeline, and the torque that comes out
+    of it is held on the plant over `[t_k, t_k+1)`.
+
     Args:
-        plant: the simulated arm; its parameters may differ from the controller's (payload,
-            scaled masses), its structure may not.
-        controller: a joint controller, called once per control period.
+        plant: the simulated arm: a `Plant` (`PinocchioPlant`, `MujocoPlant`,
+            `PyBulletPlant`), or a `Robot`, for a `PinocchioPlant` of it built from
+            `integrator`, `plant_dt`, `friction` and `disturbance`. Its parameters may differ
+            from the controller's (payload, scaled masses), its structure may not.
+        controller: a joint or task controller, called once per control period.
         reference: `t ↦ (q_d, v_d, a_d)` for a joint controller (e.g. a `JointTrajectory`), or
             `t ↦ (x_d, ẋ_d, ẍ_d)` for a Cartesian one (e.g. a `CartesianTrajectory`).
         duration: simulated time [s].
         control_dt: the control period [s] (torque held in between: zero-order hold).
-        plant_dt: the integration step [s]; default `control_dt / 10`. It must divide
-            `control_dt`.
-        integrator: `"rk4"` or `"semi_implicit_euler"`.
+        plant_dt: with a `Robot`: the integration step [s]; default `control_dt / 10`. It
+            must divide `control_dt`.
+        integrator: with a `Robot`: `"rk4"` or `"semi_implicit_euler"`.
         q0: initial configuration `(nq,)`; default the joint reference at t = 0 (required
             with a Cartesian controller).
         v0: initial velocity `(nv,)`; default zero.
-        friction: viscous and Coulomb friction of the plant (eq. 15).
-        disturbance: `t ↦ d(t)` `(nv,)` [N·m], an additive torque disturbance (eq. 15).
-        noise: Gaussian noise on the measured q and v given to the controller.
+        friction: with a `Robot`: viscous and Coulomb friction of the plant (eq. 15).
+        disturbance: with a `Robot`: `t ↦ d(t)` `(nv,)` [N·m], an additive torque
+            disturbance (eq. 15).
+        noise: Gaussian noise on the measured q and v (short for
+            `sensor=SensorModel(noise=noise)`).
+        sensor: what the controller reads and when its torque lands; default exact.
+        estimator: turns the sensor's output into the controller's input (reset first).
         seed: seed of the measurement noise.
         progress: show a progress bar when the run lasts more than two seconds of wall time.
         max_velocity: a joint speed above this [rad/s] counts as divergence.
@@ -222,44 +92,69 @@ def simulate(
 
     Returns:
         The run sampled at the control period (`N = round(duration / control_dt) + 1` samples;
-        `u[k]` is the torque held over `[t_k, t_k+1)`, `eta[k]` and `sigma[k]` the estimates
-        after the step at `t_k`).
+        `q`, `v` are the plant's true state, `u[k]` the torque that acts on the plant over
+        `[t_k, t_k+1)` (the one commanded `delay_periods` earlier), `eta[k]` and `sigma[k]`
+        the estimates after the step at `t_k`).
 
     Raises:
         ConfigurationError: mismatched sizes, a plant step that does not divide the control
-            period, or an unknown integrator.
+            period, an unknown integrator, or plant options given with a `Plant`.
         SimulationError: the state diverged (NaN or a speed above `max_velocity`); the message
             gives the time and the joint.
 
     Warns:
         UserWarning: once per joint, when the plant leaves that joint's position limits.
     """
-    if plant.nq != controller.nq or plant.nv != controller.nv:
+    if isinstance(plant, Plant):
+        given = {
+            "plant_dt": plant_dt is not None,
+            "integrator": integrator != "rk4",
+            "friction": friction is not None,
+            "disturbance": disturbance is not None,
+        }
+        if any(given.values()):
+            raise ConfigurationError(
+                f"{[k for k, v in given.items() if v]} are options of the plant built from a "
+                f"Robot; give them to the {type(plant).__name__} constructor instead"
+            )
+        engine = plant
+    elif isinstance(plant, Robot):
+        engine = PinocchioPlant(
+            plant, integrator, plant_dt, friction=friction, disturbance=disturbance
+        )
+    else:
+        raise ConfigurationError(f"plant must be a Robot or a Plant, got {type(plant).__name__}")
+    robot = engine.robot
+    if robot.nq != controller.nq or robot.nv != controller.nv:
         raise ConfigurationError(
-            f"plant (nq={plant.nq}, nv={plant.nv}) and controller (nq={controller.nq}, "
+            f"plant (nq={robot.nq}, nv={robot.nv}) and controller (nq={controller.nq}, "
             f"nv={controller.nv}) differ in size"
         )
-    if integrator not in INTEGRATORS:
-        raise ConfigurationError(f"integrator must be one of {INTEGRATORS}, got {integrator!r}")
+    if noise is not None and sensor is not None:
+        raise ConfigurationError("give noise or sensor (SensorModel(noise=...)), not both")
+    sensing = SensorModel(noise=noise) if sensor is None and noise is not None else sensor
+    sensing = SensorModel() if sensing is None else sensing
+    if not isinstance(sensing, SensorModel):
+        raise ConfigurationError(f"sensor must be a SensorModel, got {type(sensing).__name__}")
+    if estimator is not None and (estimator.nq != robot.nq or estimator.nv != robot.nv):
+        raise ConfigurationError(
+            f"estimator (nq={estimator.nq}, nv={estimator.nv}) does not fit the plant "
+            f"(nq={robot.nq}, nv={robot.nv})"
+        )
     dt = check_dt(control_dt, "control_dt")
-    h = dt / 10.0 if plant_dt is None else check_dt(plant_dt, "plant_dt")
-    n_sub = round(dt / h)
-    if n_sub < 1 or abs(n_sub * h - dt) > 1e-9 * dt:
-        raise ConfigurationError(f"plant_dt={h} must divide control_dt={dt}")
-    h = dt / n_sub
+    h = engine.substeps(dt)[1]
     n_steps = round(check_dt(duration, "duration") / dt)
-    nq, nv = plant.nq, plant.nv
-    sim = _Plant(plant, friction, disturbance)
-    advance = sim.rk4 if integrator == "rk4" else sim.semi_implicit_euler
+    nq, nv = robot.nq, robot.nv
     if q0 is None and not isinstance(controller, JointController):
         raise ConfigurationError("q0 is required when the reference is not a joint reference")
     q = as_vector(reference(0.0)[0] if q0 is None else q0, nq, "q0").copy()
     v = np.zeros(nv) if v0 is None else as_vector(v0, nv, "v0").copy()
-    rng = np.random.default_rng(seed)
-    q_std = v_std = None
-    if noise is not None:
-        q_std = np.broadcast_to(np.asarray(noise.q_std, dtype=float), (nv,))
-        v_std = np.broadcast_to(np.asarray(noise.v_std, dtype=float), (nv,))
+    sense = sensing.make(robot, dt, seed)
+    exact = sensing.is_exact
+    lead = 0.0
+    if estimator is not None:
+        estimator.reset()
+        lead = estimator.lead
     m = controller.eta.shape[0]
     n = n_steps + 1
     joint_space = isinstance(controller, JointController)
@@ -282,7 +177,7 @@ def simulate(
     if not joint_space:
         for key in ("q_d", "v_d", "q_error"):
             rec[key].fill(np.nan)
-    limits = _PositionLimits(plant)
+    limits = _PositionLimits(robot)
     bar = tqdm(
         total=n_steps, desc="simulating", unit="step", delay=2.0, disable=not progress, leave=False
     )
@@ -290,23 +185,30 @@ def simulate(
     r_u, r_s, r_eta, r_sigma, r_x, r_xe = (
         rec[key] for key in ("u", "s", "eta", "sigma", "x", "x_error")
     )
-    vector_space = sim.vector_space
+    vector_space = robot.vector_space
+    engine.reset(q, v)
     try:
         for k in range(n):
             t = k * dt
             ref = reference(t)
-            q_meas, v_meas = q, v
-            if q_std is not None and v_std is not None:
-                q_meas = np.asarray(pin.integrate(plant.model, q, rng.normal(0.0, 1.0, nv) * q_std))
-                v_meas = v + rng.normal(0.0, 1.0, nv) * v_std
-            u = controller.step(q_meas, v_meas, ref[0], ref[1], ref[2], dt)
+            q_meas, v_meas = (q, v) if exact else sense.measure(q, v)
+            ref_ctrl = ref
+            if estimator is not None:
+                q_meas, v_meas = estimator.update(q_meas, v_meas)
+                if lead:
+                    ref_ctrl = reference(t + lead)
+            u = controller.step(q_meas, v_meas, ref_ctrl[0], ref_ctrl[1], ref_ctrl[2], dt)
+            if estimator is not None:
+                estimator.commanded(u)
+            if not exact:
+                u = sense.actuate(u)
             r_q[k], r_v[k] = q, v
             if joint_space:
                 r_qd[k], r_vd[k] = ref[0], ref[1]
                 if vector_space:
                     np.subtract(q, ref[0], out=r_qe[k])
                 else:
-                    r_qe[k] = pin.difference(plant.model, ref[0], q)
+                    r_qe[k] = pin.difference(robot.model, ref[0], q)
             if task_controller is not None:
                 r_x[k] = task_controller.frame_position(q)
                 r_xe[k] = task_controller.task_error_at(q, ref[0])
@@ -314,16 +216,53 @@ def simulate(
             r_eta[k], r_sigma[k] = controller.eta, controller.sigma
             if k == n_steps:
                 break
-            for j in range(n_sub):
-                q, v = advance(t + j * h, q, v, u, h)
-            _check_divergence(plant, t + dt, q, v, max_velocity)
+            if not np.all(np.isfinite(u)):
+                _raise_bad_torque(robot, t, u)
+            engine.advance(u, dt)
+            q, v = engine.q, engine.v
+            _check_divergence(robot, t + dt, q, v, max_velocity)
             limits.check(t + dt, q)
             bar.update(1)
     finally:
         bar.close()
-    return SimulationResult(
-        control_dt=dt, plant_dt=h, info=dict(info or {}, integrator=integrator), **rec
+    described = dict(info or {}, integrator=getattr(engine, "integrator", engine.engine))
+    described.setdefault("plant", engine.engine)
+    if not exact:
+        described.setdefault("sensor", _describe(sensing))
+    return SimulationResult(control_dt=dt, plant_dt=h, info=described, **rec)
+
+
+def _joint_of_velocity_index(robot: Robot, index: int) -> str:
+    model = robot.model
+    jid = next(
+        j
+        for j in range(1, model.njoints)
+        if model.joints[j].idx_v <= index < model.joints[j].idx_v + model.joints[j].nv
     )
+    return str(model.names[jid])
+
+
+def _raise_bad_torque(robot: Robot, t: float, u: np.ndarray) -> None:
+    """Raise `SimulationError`: the torque to apply at `t` is not finite."""
+    j = int(np.flatnonzero(~np.isfinite(u))[0])
+    raise SimulationError(
+        f"simulation diverged at t = {t:.4f} s on joint {_joint_of_velocity_index(robot, j)!r} "
+        f"(velocity index {j}): the torque to apply, {u[j]}, is not finite"
+    )
+
+
+def _describe(sensor: SensorModel) -> dict[str, Any]:
+    """The sensor as JSON-friendly fields."""
+    noise = sensor.noise
+    return {
+        "position_resolution": sensor.position_resolution,
+        "velocity": sensor.velocity,
+        "velocity_cutoff_hz": sensor.velocity_cutoff_hz,
+        "noise": None
+        if noise is None
+        else {"q_std": np.asarray(noise.q_std).tolist(), "v_std": np.asarray(noise.v_std).tolist()},
+        "delay_periods": int(sensor.delay_periods),
+    }
 
 
 class _PositionLimits:
@@ -371,15 +310,10 @@ def _check_divergence(robot: Robot, t: float, q: np.ndarray, v: np.ndarray, limi
     joint = _first_bad(q, v, limit)
     if joint < 0:
         return
-    model = robot.model
-    jid = next(
-        j
-        for j in range(1, model.njoints)
-        if model.joints[j].idx_v <= joint < model.joints[j].idx_v + model.joints[j].nv
-    )
     raise SimulationError(
-        f"simulation diverged at t = {t:.4f} s on joint {str(model.names[jid])!r} (velocity "
-        f"index {joint}): |v| = {abs(v[joint]):.3g} rad/s exceeds {limit:g} or is not finite"
+        f"simulation diverged at t = {t:.4f} s on joint {_joint_of_velocity_index(robot, joint)!r} "
+        f"(velocity index {joint}): |v| = {abs(v[joint]):.3g} rad/s exceeds {limit:g} or is not "
+        "finite"
     )
 
 

@@ -1,0 +1,26 @@
+"""Plants: the arm being controlled, integrated by Pinocchio, MuJoCo or PyBullet.
+
+Every engine is behind one interface, `Plant`: `reset(q0, v0)`, `advance(u, period)` under a
+held torque, the true `q`, `v` and `t`. `make_plant(robot, "mujoco", ...)` builds one by name.
+"""
+
+from smc_pin.plants.base import Plant
+from smc_pin.plants.engine_urdf import engine_urdf
+from smc_pin.plants.factory import ENGINES, make_plant
+from smc_pin.plants.friction import Friction
+from smc_pin.plants.mujoco_plant import MUJOCO_INTEGRATORS, MujocoPlant
+from smc_pin.plants.pinocchio_plant import INTEGRATORS, PinocchioPlant
+from smc_pin.plants.pybullet_plant import PyBulletPlant
+
+__all__ = [
+    "ENGINES",
+    "INTEGRATORS",
+    "MUJOCO_INTEGRATORS",
+    "Friction",
+    "MujocoPlant",
+    "PinocchioPlant",
+    "Plant",
+    "PyBulletPlant",
+    "engine_urdf",
+    "make_plant",
+]

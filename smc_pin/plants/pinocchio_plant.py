@@ -1,0 +1,208 @@
+"""`PinocchioPlant`: the arm integrated by Pinocchio's forward dynamics (`pin.aba`).
+
+The plant integrates `M q̈ + C q̇ + g + u_τ = u` (eq. 15) with a fixed step, RK4 or
+semi-implicit Euler, `q` advanced by `pin.integrate` (continuous joints stay on their circle).
+The stage arithmetic is compiled (`_stage`, `_rk4_combine`); the dynamics are `pin.aba`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+import numpy.typing as npt
+import pinocchio as pin
+
+from smc_pin._jit import jit
+from smc_pin.errors import ConfigurationError
+from smc_pin.plants.base import Plant
+from smc_pin.plants.friction import Friction
+from smc_pin.robot import Robot
+
+__all__ = ["INTEGRATORS", "PinocchioPlant"]
+
+INTEGRATORS = ("rk4", "semi_implicit_euler")
+
+
+class PinocchioPlant(Plant):
+    """The arm integrated by `pin.aba` with a fixed step: smc_pin's own plant, the default.
+
+    Args:
+        robot: the plant's model (its true parameters: payload, scaled masses, armature).
+        integrator: `"rk4"` or `"semi_implicit_euler"`.
+        dt: the integration step [s]; default a tenth of the control period.
+        friction: viscous and Coulomb joint friction (eq. 15), unknown to the controller.
+        disturbance: `t ↦ d(t)` `(nv,)` [N·m], an additive torque disturbance (eq. 15).
+
+    Raises:
+        ConfigurationError: an unknown integrator or a bad friction coefficient.
+    """
+
+    engine = "pinocchio"
+
+    def __init__(
+        self,
+        robot: Robot,
+        integrator: str = "rk4",
+        dt: float | None = None,
+        *,
+        friction: Friction | None = None,
+        disturbance: Callable[[float], npt.ArrayLike] | None = None,
+    ) -> None:
+        super().__init__(robot, dt)
+        if integrator not in INTEGRATORS:
+            raise ConfigurationError(f"integrator must be one of {INTEGRATORS}, got {integrator!r}")
+        self.integrator = integrator
+        self.model = robot.model
+        self.data = robot.model.createData()
+        self.disturbance = disturbance
+        self.friction = friction
+        nv = robot.nv
+        # one work array for the stage kernel, rows named by the _W_* constants
+        self._work = np.zeros((_W_ROWS, nv))
+        self._vel = self._work[_W_VEL : _W_VEL + 4]  # v1 = v, v2..v4
+        self._dq = self._work[_W_DQ]
+        self._tau = self._work[_W_TAU]
+        # viscous and Coulomb coefficients, resolved once (acceleration runs 4× per RK4 step)
+        self._has_friction = friction is not None
+        if friction is not None:
+            self._work[_W_VISCOUS], self._work[_W_COULOMB] = friction.coefficients(nv)
+        self._q_stage = np.empty(robot.nq)
+        self._no_acc = np.zeros(nv)
+        self.vector_space = robot.vector_space  # q ⊕ dq = q + dq exactly
+        self._q = robot.neutral()
+        self._v = np.zeros(nv)
+        self._step = self.rk4 if integrator == "rk4" else self.semi_implicit_euler
+
+    @property
+    def q(self) -> np.ndarray:
+        """The true configuration `(nq,)` (a copy)."""
+        return self._q.copy()
+
+    @property
+    def v(self) -> np.ndarray:
+        """The true velocity `(nv,)` [rad/s] (a copy)."""
+        return self._v.copy()
+
+    def _set_state(self, q: np.ndarray, v: np.ndarray) -> None:
+        self._q, self._v = q.copy(), v.copy()
+
+    def _advance(self, u: np.ndarray, n: int, h: float) -> None:
+        q, v, t, step = self._q, self._v, self._t, self._step
+        for j in range(n):
+            q, v = step(t + j * h, q, v, u, h)
+        self._q, self._v = q, v
+
+    def _acceleration_into(
+        self, t: float, q: np.ndarray, v: np.ndarray, u: np.ndarray, out: np.ndarray
+    ) -> None:
+        """q̈ `(nv,)` [rad/s²] under torque `u`, less friction and disturbance (eq. 15)."""
+        tau = self._tau
+        _net_torque(u, v, self._work, self._has_friction, tau)
+        if self.disturbance is not None:
+            np.subtract(tau, self.disturbance(t), out=tau)
+        out[:] = pin.aba(self.model, self.data, q, v, tau)
+
+    def acceleration(self, t: float, q: np.ndarray, v: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """q̈ `(nv,)` [rad/s²] under torque `u`, less friction and disturbance (eq. 15)."""
+        out = np.empty(self.nv)
+        self._acceleration_into(t, q, v, u, out)
+        return out
+
+    def _integrate_into(self, q: np.ndarray, dq: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """`q ⊕ dq` into `out` (`pin.integrate` unless every joint is a vector space)."""
+        if self.vector_space:
+            np.add(q, dq, out=out)
+        else:
+            out[:] = pin.integrate(self.model, q, dq)
+        return out
+
+    def rk4(
+        self, t: float, q: np.ndarray, v: np.ndarray, u: np.ndarray, h: float
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """One RK4 step of `h` [s] on (q, v), `q` through `pin.integrate`; new arrays."""
+        vel, dq, q_stage, tau = self._vel, self._dq, self._q_stage, self._tau
+        model, data, work = self.model, self.data, self._work
+        has_friction, vector_space = self._has_friction, self.vector_space
+        disturbance = self.disturbance
+        a = self._no_acc  # the previous stage's q̈, stored by the next kernel call
+        for i, c in ((0, 0.0), (1, 0.5 * h), (2, 0.5 * h), (3, h)):
+            # a_{i-1} stored, v_i = v + c a_{i-1}, q_i = q ⊕ c v_{i-1}, tau = u − friction(v_i)
+            _stage(q, v, u, a, work, q_stage, i, c, has_friction, vector_space)
+            if not vector_space:
+                q_stage[:] = pin.integrate(model, q, dq)
+            if disturbance is not None:
+                np.subtract(tau, disturbance(t + c), out=tau)
+            a = pin.aba(model, data, q_stage, vel[i], tau)
+        v_next = np.empty(self.nv)
+        _rk4_combine(v, a, work, h, v_next)  # a4 stored, then the weighted sums
+        return self._integrate_into(q, dq, np.empty_like(q)), v_next
+
+    def semi_implicit_euler(
+        self, t: float, q: np.ndarray, v: np.ndarray, u: np.ndarray, h: float
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """One semi-implicit Euler step: `v += h q̈`, then `q ← q ⊕ h v`."""
+        v_next = v + h * self.acceleration(t, q, v, u)
+        return self._integrate_into(q, h * v_next, np.empty_like(q)), v_next
+
+
+# rows of the plant's work array
+_W_ACC, _W_VEL, _W_DQ, _W_TAU, _W_VISCOUS, _W_COULOMB = 0, 4, 8, 9, 10, 11
+_W_ROWS = 12
+
+
+@jit
+def _net_torque(
+    u: np.ndarray, v: np.ndarray, work: np.ndarray, has_friction: bool, out: np.ndarray
+) -> None:
+    """`u − (F_v q̇ + F_c sgn(q̇))` (eq. 15) into `out`."""
+    for j in range(u.shape[0]):
+        out[j] = u[j]
+        if has_friction:
+            out[j] -= work[_W_VISCOUS, j] * v[j] + work[_W_COULOMB, j] * np.sign(v[j])
+
+
+@jit
+def _stage(
+    q: np.ndarray,
+    v: np.ndarray,
+    u: np.ndarray,
+    a_prev: np.ndarray,
+    work: np.ndarray,
+    q_stage: np.ndarray,
+    i: int,
+    c: float,
+    has_friction: bool,
+    vector_space: bool,
+) -> None:
+    """RK4 stage `i`: store `a_{i−1}`, then `v_i = v + c a_{i−1}`, `dq = c v_{i−1}`, the torque.
+
+    `q_i = q + dq` on a vector space; `tau = u − (F_v v_i + F_c sgn(v_i))` (eq. 15).
+    """
+    vel, acc = work[_W_VEL : _W_VEL + 4], work[_W_ACC : _W_ACC + 4]
+    dq = work[_W_DQ]
+    for j in range(v.shape[0]):
+        if i == 0:
+            vel[0, j] = v[j]
+            dq[j] = 0.0
+        else:
+            acc[i - 1, j] = a_prev[j]
+            vel[i, j] = v[j] + c * a_prev[j]
+            dq[j] = c * vel[i - 1, j]
+    _net_torque(u, vel[i], work, has_friction, work[_W_TAU])
+    if vector_space:
+        for j in range(q.shape[0]):
+            q_stage[j] = q[j] + dq[j]
+
+
+@jit
+def _rk4_combine(
+    v: np.ndarray, a4: np.ndarray, work: np.ndarray, h: float, v_next: np.ndarray
+) -> None:
+    """`dq = h/6 (v1 + 2 v2 + 2 v3 + v4)`, `v_next = v + h/6 (a1 + 2 a2 + 2 a3 + a4)`."""
+    vel, acc, dq = work[_W_VEL : _W_VEL + 4], work[_W_ACC : _W_ACC + 4], work[_W_DQ]
+    w = h / 6.0
+    for j in range(v.shape[0]):
+        acc[3, j] = a4[j]
+        dq[j] = w * (vel[0, j] + 2.0 * vel[1, j] + 2.0 * vel[2, j] + vel[3, j])
+        v_next[j] = v[j] + w * (acc[0, j] + 2.0 * acc[1, j] + 2.0 * acc[2, j] + acc[3, j])
