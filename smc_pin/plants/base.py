@@ -111,6 +111,20 @@ class Plant(abc.ABC):
         """The true velocity `(nv,)` [rad/s], Pinocchio's order (a copy)."""
 
     @abc.abstractmethod
+    def mass_matrix(self, q: npt.ArrayLike) -> np.ndarray:
+        """The engine's joint-space inertia `M(q)` `(nv, nv)` [kg·m²], Pinocchio's order.
+
+        For checks against the controller's model; it may move the plant's state.
+        """
+
+    @abc.abstractmethod
+    def bias_torque(self, q: npt.ArrayLike, v: npt.ArrayLike | None = None) -> np.ndarray:
+        """The engine's `C(q, v) v + g(q)` `(nv,)` [N·m] (gravity alone with `v` None).
+
+        For checks against the controller's model; it may move the plant's state.
+        """
+
+    @abc.abstractmethod
     def _set_state(self, q: np.ndarray, v: np.ndarray) -> None:
         """Set the engine's state from a checked `q (nq,)` and `v (nv,)`."""
 

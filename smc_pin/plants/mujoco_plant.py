@@ -25,7 +25,7 @@ from collections.abc import Callable
 import numpy as np
 import numpy.typing as npt
 
-from smc_pin.errors import ConfigurationError, RobotLoadError
+from smc_pin.errors import ConfigurationError, RobotLoadError, SimulationError
 from smc_pin.plants.base import Plant
 from smc_pin.plants.engine_urdf import engine_urdf
 from smc_pin.plants.friction import Friction
@@ -56,6 +56,9 @@ class MujocoPlant(Plant):
             not installed.
         RobotLoadError: MuJoCo rejected the URDF (its message is given), or its joints do not
             match the robot's.
+
+    `advance` raises `SimulationError` when MuJoCo meets an acceleration it cannot integrate
+    (it would otherwise reset the arm silently).
     """
 
     engine = "mujoco"
@@ -215,14 +218,21 @@ class MujocoPlant(Plant):
         if model.opt.timestep != h:
             model.opt.timestep = h
         applied = data.qfrc_applied
+        warning = data.warning[int(mujoco.mjtWarning.mjWARN_BADQACC)]
+        bad_before = int(warning.number)
         if self.disturbance is None:
             applied[self._dadr] = u[self._pin_v]
             mujoco.mj_step(model, data, nstep=n)
-            return
-        for j in range(n):
-            tau = u - np.asarray(self.disturbance(self._t + j * h), dtype=float)
-            applied[self._dadr] = tau[self._pin_v]
-            mujoco.mj_step(model, data)
+        else:
+            for j in range(n):
+                tau = u - np.asarray(self.disturbance(self._t + j * h), dtype=float)
+                applied[self._dadr] = tau[self._pin_v]
+                mujoco.mj_step(model, data)
+        if int(warning.number) > bad_before:  # MuJoCo resets the state it cannot integrate
+            raise SimulationError(
+                f"simulation diverged at t = {self._t + n * h:.4f} s: MuJoCo found the "
+                "acceleration not finite or too large (mjWARN_BADQACC) and reset its state"
+            )
 
     # --- checks ----------------------------------------------------------------------------
     def mass_matrix(self, q: npt.ArrayLike) -> np.ndarray:

@@ -84,6 +84,20 @@ class PinocchioPlant(Plant):
         """The true velocity `(nv,)` [rad/s] (a copy)."""
         return self._v.copy()
 
+    def mass_matrix(self, q: npt.ArrayLike) -> np.ndarray:
+        """`M(q)` `(nv, nv)` [kg·m²] (`pin.crba`, both triangles)."""
+        M = np.asarray(pin.crba(self.model, self.data, self.robot.check_configuration(q)))
+        full: np.ndarray = np.triu(M) + np.triu(M, 1).T
+        return full
+
+    def bias_torque(self, q: npt.ArrayLike, v: npt.ArrayLike | None = None) -> np.ndarray:
+        """`C(q, v) v + g(q)` `(nv,)` [N·m] (`pin.rnea` with zero acceleration)."""
+        va = np.zeros(self.nv) if v is None else np.asarray(v, dtype=float)
+        zero = np.zeros(self.nv)
+        return np.array(
+            pin.rnea(self.model, self.data, self.robot.check_configuration(q), va, zero)
+        )
+
     def _set_state(self, q: np.ndarray, v: np.ndarray) -> None:
         self._q, self._v = q.copy(), v.copy()
 

@@ -14,8 +14,12 @@ PyBullet has no rotor armature: a `Robot` with armature is refused.
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
+import os
+import sys
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -29,6 +33,28 @@ from smc_pin.plants.friction import Friction
 from smc_pin.robot import Robot
 
 __all__ = ["PyBulletPlant"]
+
+
+@contextlib.contextmanager
+def _quiet() -> Iterator[None]:
+    """Send file descriptors 1 and 2 to /dev/null for the block (C code's prints included).
+
+    Bullet prints its build time and importer warnings there; its errors still raise.
+    """
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = [os.dup(1), os.dup(2)]
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 1)
+            os.dup2(null.fileno(), 2)
+            yield
+    finally:
+        with contextlib.suppress(OSError, AttributeError):
+            ctypes.CDLL(None).fflush(None)  # C's buffered prints go to /dev/null too
+        for fd, copy in zip((1, 2), saved, strict=True):
+            os.dup2(copy, fd)
+            os.close(copy)
 
 
 class PyBulletPlant(Plant):
@@ -61,7 +87,8 @@ class PyBulletPlant(Plant):
     ) -> None:
         super().__init__(robot, dt)
         try:
-            import pybullet
+            with _quiet():  # its import prints the build time
+                import pybullet
         except ImportError as exc:
             raise ConfigurationError(
                 f'PyBulletPlant needs pybullet (pip install "smc-pin[pybullet]"): {exc}'
@@ -77,18 +104,23 @@ class PyBulletPlant(Plant):
             None if friction is None else np.stack(friction.coefficients(robot.nv), axis=0)
         )
         text = engine_urdf(robot, inertias=True, limits=joint_limits)
-        self._client = int(pybullet.connect(pybullet.DIRECT))
+        with _quiet():  # connect prints the build time
+            self._client = int(pybullet.connect(pybullet.DIRECT))
         try:
             with tempfile.TemporaryDirectory(prefix="smc_pin_pybullet_") as folder:
                 path = Path(folder) / f"{robot.name.replace('/', '_')}.urdf"
                 path.write_text(text)
                 flags = pybullet.URDF_USE_INERTIA_FROM_FILE
                 try:
-                    self._body = int(
-                        pybullet.loadURDF(
-                            str(path), useFixedBase=True, flags=flags, physicsClientId=self._client
+                    with _quiet():  # Bullet's importer prints warnings on stdout
+                        self._body = int(
+                            pybullet.loadURDF(
+                                str(path),
+                                useFixedBase=True,
+                                flags=flags,
+                                physicsClientId=self._client,
+                            )
                         )
-                    )
                 except pybullet.error as exc:
                     raise RobotLoadError(
                         f"PyBullet rejected the URDF of {robot.name!r}: {exc}"
@@ -127,6 +159,8 @@ class PyBulletPlant(Plant):
             )
         model = self.robot.model
         self._index = [movable[n] for n in names]  # Pinocchio's joint order
+        # Pinocchio's joint indices sorted by Bullet's: Bullet's k-th movable joint
+        self._bullet_order = sorted(range(len(names)), key=lambda k: self._index[k])
         self._pin_q = [
             (int(model.joints[j].idx_q), int(model.joints[j].nq)) for j in range(1, model.njoints)
         ]
@@ -173,6 +207,40 @@ class PyBulletPlant(Plant):
                 body, self._index, pb.TORQUE_CONTROL, forces=tau.tolist(), physicsClientId=c
             )
             pb.stepSimulation(physicsClientId=c)
+
+    def _bullet_angles(self, q: npt.ArrayLike) -> list[float]:
+        """Joint coordinates in Bullet's own order of its movable joints."""
+        qa = self.robot.check_configuration(q)
+        angles = [
+            float(np.arctan2(qa[iq + 1], qa[iq])) if nq == 2 else float(qa[iq])
+            for iq, nq in self._pin_q
+        ]
+        return [angles[k] for k in self._bullet_order]
+
+    def mass_matrix(self, q: npt.ArrayLike) -> np.ndarray:
+        """Bullet's joint-space inertia `M(q)` `(nv, nv)` [kg·m²] (`calculateMassMatrix`)."""
+        M = self._pb.calculateMassMatrix(
+            self._body, self._bullet_angles(q), physicsClientId=self._client
+        )
+        out = np.empty((self.nv, self.nv))
+        order = self._bullet_order
+        out[np.ix_(order, order)] = np.array(M, dtype=float)
+        return out
+
+    def bias_torque(self, q: npt.ArrayLike, v: npt.ArrayLike | None = None) -> np.ndarray:
+        """Bullet's `C(q, v) v + g(q)` `(nv,)` [N·m] (`calculateInverseDynamics`, zero q̈)."""
+        va = np.zeros(self.nv) if v is None else np.asarray(v, dtype=float)
+        order = self._bullet_order
+        tau = self._pb.calculateInverseDynamics(
+            self._body,
+            self._bullet_angles(q),
+            [float(va[k]) for k in order],
+            [0.0] * self.nv,
+            physicsClientId=self._client,
+        )
+        out = np.empty(self.nv)
+        out[order] = np.array(tau, dtype=float)
+        return out
 
     def close(self) -> None:
         """Disconnect the PyBullet client (idempotent)."""
