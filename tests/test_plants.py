@@ -248,5 +248,5 @@ def test_plant_options_belong_to_the_plant():
     robot = _robot("su_leung_2link")
     controller = JointSMC.auto(robot, 1e-3)
     reference = SinusoidTrajectory(robot.neutral(), 0.1, 0.5)
-    with pytest.raises(ConfigurationError, match="friction.*MujocoPlant constructor"):
+    with pytest.raises(ConfigurationError, match=r"friction.*MujocoPlant constructor"):
         simulate(MujocoPlant(robot), controller, reference, 0.01, friction=Friction(0.1))
