@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from smc_pin.cli.plant_options import add_plant_arguments, sensor_from_name
 from smc_pin.cli.viewer import add_viewer_arguments, show_run
 from smc_pin.errors import ConfigurationError
 from smc_pin.plots import plot_run, plot_task_run
@@ -73,6 +74,7 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     parser.add_argument("--duration", type=float, default=6.0, help="simulated time [s]")
     parser.add_argument("--control-dt", type=float, default=1e-3, help="control period [s]")
     parser.add_argument("--lock", action="append", default=[], help="a joint to lock (repeat)")
+    add_plant_arguments(parser)
     parser.add_argument("--out", type=Path, default=Path("out/track"), help="output folder")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     add_viewer_arguments(parser, "track.html")
@@ -97,7 +99,10 @@ def run(args: argparse.Namespace) -> int:
         "duration_s": args.duration,
         "control_dt_s": args.control_dt,
         "window_start_s": t_after,
+        "plant": args.plant,
+        "sensor": args.sensor,
     }
+    sensor = sensor_from_name(args.sensor)
     if args.space == "cartesian":
         kind = args.trajectory or "circle"
         if kind == "sinusoid":
@@ -118,6 +123,8 @@ def run(args: argparse.Namespace) -> int:
             t_after=t_after,
             control_dt=args.control_dt,
             progress=not args.quiet,
+            plant=args.plant,
+            sensor=sensor,
         )
         m = run_c.metrics
         pose = args.mode == "pose"
@@ -137,7 +144,8 @@ def run(args: argparse.Namespace) -> int:
         result = run_c.result
         figures = plot_task_run(result, out, prefix="track", joint_names=robot.joint_names)
         summary = (
-            f"{robot.name} {args.mode} {kind}: position RMS {metrics['position_rms_mm']:.3f} mm"
+            f"{robot.name} {args.mode} {kind} on {args.plant}, {args.sensor} sensing: "
+            f"position RMS {metrics['position_rms_mm']:.3f} mm"
             + (f", orientation RMS {metrics['orientation_rms_deg']:.3f} deg" if pose else "")
             + f" (t >= {t_after:g} s)"
         )
@@ -153,6 +161,8 @@ def run(args: argparse.Namespace) -> int:
             frequency=0.25 if args.frequency is None else args.frequency,
             control_dt=args.control_dt,
             progress=not args.quiet,
+            plant=args.plant,
+            sensor=sensor,
         )
         j = run_j.metrics
         metrics.update(
@@ -167,7 +177,8 @@ def run(args: argparse.Namespace) -> int:
         result = run_j.result
         figures = plot_run(result, out, prefix="track", joint_names=robot.joint_names)
         summary = (
-            f"{robot.name} joint sinusoid: worst RMS {max(metrics['rms_deg']):.3f} deg "
+            f"{robot.name} joint sinusoid on {args.plant}, {args.sensor} sensing: "
+            f"worst RMS {max(metrics['rms_deg']):.3f} deg "
             f"(t >= {t_after:g} s)"
         )
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")

@@ -19,8 +19,10 @@ import pinocchio as pin
 
 from smc_pin.controllers import CartesianSMC, JointSMC
 from smc_pin.errors import ConfigurationError
+from smc_pin.plants import make_plant
 from smc_pin.regressor import SlotineLiRegressor
 from smc_pin.robot import Robot
+from smc_pin.sensing import SensorModel
 from smc_pin.simulation.metrics import (
     TaskMetrics,
     TrackingMetrics,
@@ -101,6 +103,8 @@ def run_joint_tracking(
     initial_error: float = 0.1,
     control_dt: float = 1e-3,
     progress: bool = False,
+    plant: str = "pinocchio",
+    sensor: SensorModel | None = None,
 ) -> JointTrackingRun:
     """Track per-joint sinusoids with `JointSMC.auto` (base basis) on a plant with a payload.
 
@@ -114,22 +118,32 @@ def run_joint_tracking(
         initial_error: initial error on every joint [rad].
         control_dt: control period [s]; the plant step is a tenth of it.
         progress: show a progress bar.
+        plant: the engine, `"pinocchio"`, `"mujoco"` or `"pybullet"`.
+        sensor: what the controller reads (default exact); `auto` is told it
+            (`JointSMC.auto(..., sensor=...)`).
     """
     center = robot.range_center()
-    plant = payload_past_last_joint(robot, payload_kg) if payload_kg else robot
+    loaded = payload_past_last_joint(robot, payload_kg) if payload_kg else robot
     reference = SinusoidTrajectory(center, amplitude, frequency, model=robot.model)
-    controller = JointSMC.auto(SlotineLiRegressor(robot, "base"), control_dt, q_ref=center)
-    q0 = np.asarray(pin.integrate(robot.model, center, np.full(robot.nv, initial_error)))
-    result = simulate(
-        plant,
-        controller,
-        reference,
-        duration,
-        control_dt=control_dt,
-        q0=q0,
-        progress=progress,
-        info={"robot": robot.name, "payload_kg": payload_kg, "controller": "JointSMC.auto"},
+    controller = JointSMC.auto(
+        SlotineLiRegressor(robot, "base"), control_dt, q_ref=center, sensor=sensor
     )
+    q0 = np.asarray(pin.integrate(robot.model, center, np.full(robot.nv, initial_error)))
+    engine = make_plant(loaded, plant)
+    try:
+        result = simulate(
+            engine,
+            controller,
+            reference,
+            duration,
+            control_dt=control_dt,
+            q0=q0,
+            sensor=sensor,
+            progress=progress,
+            info={"robot": robot.name, "payload_kg": payload_kg, "controller": "JointSMC.auto"},
+        )
+    finally:
+        engine.close()
     return JointTrackingRun(result, tracking_metrics(result, t_start=t_after), controller)
 
 
@@ -170,6 +184,8 @@ def run_cartesian_tracking(
     q0: npt.ArrayLike | None = None,
     control_dt: float = 1e-3,
     progress: bool = False,
+    plant: str = "pinocchio",
+    sensor: SensorModel | None = None,
 ) -> CartesianTrackingRun:
     """Track a path that starts at the frame's current pose with `CartesianSMC.auto`.
 
@@ -189,6 +205,8 @@ def run_cartesian_tracking(
         q0: initial configuration `(nq,)`; default `robot.home()`.
         control_dt: control period [s]; the plant step is a tenth of it.
         progress: show a progress bar.
+        plant: the engine, `"pinocchio"`, `"mujoco"` or `"pybullet"`.
+        sensor: what the controller reads (default exact); `auto` is told it.
 
     Raises:
         ConfigurationError: on an unknown trajectory kind.
@@ -208,28 +226,39 @@ def run_cartesian_tracking(
     else:
         first_axis = np.eye(3)["xyz".index(plane[0])]
         path = LineTrajectory.from_pose(pose, 2.0 * radius * first_axis, 1.0 / frequency)
-    plant = payload_past_last_joint(robot, payload_kg) if payload_kg else robot
+    loaded = payload_past_last_joint(robot, payload_kg) if payload_kg else robot
     controller = CartesianSMC.auto(
-        SlotineLiRegressor(robot, "base"), frame, mode, control_dt, q_ref=start, axes=axes
+        SlotineLiRegressor(robot, "base"),
+        frame,
+        mode,
+        control_dt,
+        q_ref=start,
+        axes=axes,
+        sensor=sensor,
     )
-    result = simulate(
-        plant,
-        controller,
-        path,
-        duration,
-        control_dt=control_dt,
-        q0=start,
-        progress=progress,
-        info={
-            "robot": robot.name,
-            "frame": frame,
-            "mode": mode,
-            "axes": None if axes is None else list(axes),
-            "trajectory": trajectory,
-            "payload_kg": payload_kg,
-            "controller": "CartesianSMC.auto",
-        },
-    )
+    engine = make_plant(loaded, plant)
+    try:
+        result = simulate(
+            engine,
+            controller,
+            path,
+            duration,
+            control_dt=control_dt,
+            q0=start,
+            sensor=sensor,
+            progress=progress,
+            info={
+                "robot": robot.name,
+                "frame": frame,
+                "mode": mode,
+                "axes": None if axes is None else list(axes),
+                "trajectory": trajectory,
+                "payload_kg": payload_kg,
+                "controller": "CartesianSMC.auto",
+            },
+        )
+    finally:
+        engine.close()
     drift = None
     if controller.redundant and trajectory != "line" and duration >= 2.0 / frequency:
         drift = periodic_drift(result, 1.0 / frequency)
