@@ -1,7 +1,7 @@
 """smc_pin: sliding mode control with bound estimation (Su & Leung, 1993) for any URDF arm.
 
 Layers, each importing only from those before it: robot loading → regressor → controllers →
-trajectories → simulation → viz / plots → cli.
+trajectories → plants and sensing → simulation → benchmarks → viz / plots → cli.
 """
 
 from smc_pin._version import __version__
@@ -13,6 +13,7 @@ from smc_pin.errors import (
     SimulationError,
     SmcPinError,
 )
+from smc_pin.plants import MujocoPlant, PinocchioPlant, Plant, PyBulletPlant, make_plant
 from smc_pin.regressor import (
     BaseParameters,
     PaperRegressor,
@@ -21,6 +22,7 @@ from smc_pin.regressor import (
     identify_base_parameters,
 )
 from smc_pin.robot import Robot, known_robots, load_robot, write_payload_urdf
+from smc_pin.sensing import SensorModel, StateObserver, VelocityFilter
 from smc_pin.simulation import (
     Friction,
     MeasurementNoise,
@@ -51,23 +53,31 @@ __all__ = [
     "JointSMC",
     "LineTrajectory",
     "MeasurementNoise",
+    "MujocoPlant",
     "PaperRegressor",
     "PaperTrajectory",
+    "PinocchioPlant",
+    "Plant",
+    "PyBulletPlant",
     "QuinticTrajectory",
     "Regressor",
     "Robot",
     "RobotLoadError",
     "RobustGains",
+    "SensorModel",
     "SimulationError",
     "SimulationResult",
     "SinusoidTrajectory",
     "SlotineLiRegressor",
     "SmcPinError",
+    "StateObserver",
+    "VelocityFilter",
     "WaypointTrajectory",
     "__version__",
     "identify_base_parameters",
     "known_robots",
     "load_robot",
+    "make_plant",
     "simulate",
     "start_at_frame",
     "task_metrics",

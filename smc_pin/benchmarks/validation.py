@@ -1,0 +1,455 @@
+"""Validation on engines smc_pin did not write, under the sensing a real arm gives.
+
+One table: engine (pinocchio, mujoco, pybullet) × sensing (exact, realistic) × arm (ur5, panda,
+xarm7, z1, the paper arm) × controller (SMC with bound estimation, classic SMC with fixed
+bounds, Slotine–Li adaptive, computed torque), plus the Cartesian pose circle on panda and ur5
+(SMC, classic SMC, task-space computed torque). Every law sees the same sensing; under
+realistic sensing every law acts on the same delay-compensating `StateObserver` that
+`auto(sensor=...)` builds into the SMC, so the table compares the laws, not the observer. The
+row `SMC, no observer` is the SMC with plain `auto()` gains fed the raw sensor, the failure
+the observer removes.
+
+Joint scenario (the `auto` target): per-joint sinusoids of 0.4 rad at 0.25 Hz about the middle
+of the ranges from a 0.1 rad error, an unknown 2 kg point mass 5 cm past the last joint (the
+paper arm: the paper's 0.5 kg load at the tip of link 2), control at 1 kHz, the engine at
+10 kHz; worst-joint RMS and max error over `t ≥ 3 s` of 6 s. Cartesian: a 5 cm-radius circle at
+0.5 Hz from `home`, pose mode, an unknown 1 kg payload; position RMS and max over `t ≥ 2 s`
+of 5 s.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from smc_pin.benchmarks.quality import _arm_controllers
+from smc_pin.controllers import CartesianSMC, Controller, JointSMC, StateEstimator
+from smc_pin.controllers.gains import observer_bandwidth
+from smc_pin.controllers.state_observer import StateObserver
+from smc_pin.errors import SmcPinError
+from smc_pin.plants import ENGINES, make_plant
+from smc_pin.regressor import SlotineLiRegressor
+from smc_pin.robot import Robot, load_robot
+from smc_pin.sensing import SensorModel
+from smc_pin.simulation import simulate, task_metrics, tracking_metrics
+from smc_pin.simulation.tracking import payload_past_last_joint
+from smc_pin.trajectories import CircleTrajectory, SinusoidTrajectory, frame_pose
+
+__all__ = [
+    "VALIDATION_ARMS",
+    "VALIDATION_CONTROLLERS",
+    "VALIDATION_TARGETS",
+    "ValidationCell",
+    "ValidationSpec",
+    "run_cell",
+    "run_validation",
+    "validation_specs",
+    "validation_targets",
+]
+
+VALIDATION_ARMS = ("ur5", "panda", "xarm7", "z1", "su_leung_2link")
+CARTESIAN_ARMS = ("panda", "ur5")
+SENSINGS = ("exact", "realistic")
+NO_OBSERVER = "SMC, no observer"
+VALIDATION_CONTROLLERS = (
+    "SMC bound estimation",
+    NO_OBSERVER,
+    "classic SMC",
+    "Slotine-Li adaptive",
+    "computed torque",
+    "task computed torque",
+)
+#: (text, space, arms, limit [deg or mm]) on MuJoCo, realistic sensing, the SMC
+_ON_MUJOCO = "MuJoCo, realistic sensing, SMC:"
+VALIDATION_TARGETS: tuple[tuple[str, str, tuple[str, ...], float], ...] = (
+    (f"{_ON_MUJOCO} worst-joint RMS <= 0.5 deg", "joint", ("ur5", "panda", "z1"), 0.5),
+    (f"{_ON_MUJOCO} worst-joint RMS <= 1.0 deg", "joint", ("xarm7",), 1.0),
+    (f"{_ON_MUJOCO} pose-circle position RMS <= 0.3 mm", "cartesian", CARTESIAN_ARMS, 0.3),
+)
+
+
+@dataclass(frozen=True)
+class ValidationSpec:
+    """One cell to run: a space, an arm, an engine, a sensing and a controller."""
+
+    space: str
+    arm: str
+    engine: str
+    sensing: str
+    controller: str
+    duration: float
+    t_after: float
+
+
+@dataclass(frozen=True)
+class ValidationCell:
+    """One cell of the validation table.
+
+    Attributes:
+        space: `"joint"` or `"cartesian"`.
+        arm: the robot's name.
+        engine: the plant's engine.
+        sensing: `"exact"` or `"realistic"` (`SensorModel.realistic()`).
+        controller: a name of `VALIDATION_CONTROLLERS`.
+        status: `"ok"`, `"diverged"` (a `SimulationError`) or `"failed"` (another error).
+        message: the error's message, or "".
+        rms: worst-joint RMS [deg] or position RMS [mm] after the transient (NaN if not ok).
+        max: max error after the transient, same unit.
+        peak_torque: max abs(u) over joints after the transient [N·m].
+        chattering: total variation of u per second after the transient, summed over joints
+            [N·m/s].
+        unit: `"deg"` or `"mm"`.
+        wall_s: the run's wall time [s].
+    """
+
+    space: str
+    arm: str
+    engine: str
+    sensing: str
+    controller: str
+    status: str
+    message: str
+    rms: float
+    max: float
+    peak_torque: float
+    chattering: float
+    unit: str
+    wall_s: float
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-friendly fields (NaN as None)."""
+        out = asdict(self)
+        return {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in out.items()}
+
+
+def validation_specs(quick: bool = False, engines: Sequence[str] = ENGINES) -> list[ValidationSpec]:
+    """Every cell of the table (`quick`: ur5 and the paper arm, 2 s runs, no Cartesian)."""
+    arms = ("ur5", "su_leung_2link") if quick else VALIDATION_ARMS
+    duration, t_after = (2.0, 1.0) if quick else (6.0, 3.0)
+    joint = [c for c in VALIDATION_CONTROLLERS if c != "task computed torque"]
+    specs = []
+    for arm in arms:
+        for engine in engines:
+            for sensing in SENSINGS:
+                for ctrl in joint:
+                    if ctrl == NO_OBSERVER and sensing == "exact":
+                        continue  # the same run as the SMC's
+                    specs.append(
+                        ValidationSpec("joint", arm, engine, sensing, ctrl, duration, t_after)
+                    )
+    if not quick:
+        for arm in CARTESIAN_ARMS:
+            for engine in engines:
+                for sensing in SENSINGS:
+                    for ctrl in ("SMC bound estimation", "classic SMC", "task computed torque"):
+                        specs.append(
+                            ValidationSpec("cartesian", arm, engine, sensing, ctrl, 5.0, 2.0)
+                        )
+    return specs
+
+
+def _payload(robot: Robot, space: str) -> Robot:
+    if robot.name == "su_leung_2link":  # the paper's load: 0.5 kg at the tip of link 2
+        return robot.with_payload(0.5, (0.8, 0.0, 0.0), joint="joint2")
+    return payload_past_last_joint(robot, 2.0 if space == "joint" else 1.0)
+
+
+def _controller(
+    spec: ValidationSpec, robot: Robot, q_ref: np.ndarray, sensor: SensorModel
+) -> tuple[Controller, StateEstimator | None]:
+    """The controller and the estimator `simulate` runs in front of it (None: built in)."""
+    dt = 1e-3
+    shared = (
+        None
+        if sensor.is_exact
+        else StateObserver(robot, dt, observer_bandwidth(dt), sensor.delay_periods)
+    )
+    reg = SlotineLiRegressor(robot, "base")
+    if spec.controller == "SMC bound estimation":
+        if spec.space == "cartesian":
+            frame = robot.end_effector_frame
+            return CartesianSMC.auto(reg, frame, "pose", dt, q_ref=q_ref, sensor=sensor), None
+        return JointSMC.auto(reg, dt, q_ref=q_ref, sensor=sensor), None
+    if spec.controller == NO_OBSERVER:
+        return JointSMC.auto(reg, dt, q_ref=q_ref), None
+    baselines = _arm_controllers(robot, q_ref, spec.space == "cartesian")
+    return baselines[spec.controller], shared
+
+
+def run_cell(spec: ValidationSpec) -> ValidationCell:
+    """Run one cell; a diverged or failing run is a recorded outcome, not an exception."""
+    start = time.perf_counter()
+    unit = "mm" if spec.space == "cartesian" else "deg"
+    nan = math.nan
+    try:
+        robot = load_robot(spec.arm, load_geometry=False)
+        sensor = SensorModel.realistic() if spec.sensing == "realistic" else SensorModel()
+        if spec.space == "cartesian":
+            q0 = q_ref = robot.home()
+            pose = frame_pose(robot, q_ref, robot.end_effector_frame)
+            reference: Any = CircleTrajectory.from_pose(pose, 0.05, 0.5, plane="xy")
+        else:
+            q_ref = robot.range_center()
+            reference = SinusoidTrajectory(q_ref, 0.4, 0.25, model=robot.model)
+            q0 = np.asarray(pin.integrate(robot.model, q_ref, np.full(robot.nv, 0.1)))
+        controller, estimator = _controller(spec, robot, q_ref, sensor)
+        plant = make_plant(_payload(robot, spec.space), spec.engine)
+        try:
+            result = simulate(
+                plant,
+                controller,
+                reference,
+                spec.duration,
+                q0=q0,
+                sensor=sensor,
+                estimator=estimator,
+                progress=False,
+            )
+        finally:
+            plant.close()
+    except SmcPinError as exc:
+        status = "diverged" if type(exc).__name__ == "SimulationError" else "failed"
+        return ValidationCell(
+            spec.space, spec.arm, spec.engine, spec.sensing, spec.controller, status,
+            str(exc).splitlines()[0], nan, nan, nan, nan, unit, time.perf_counter() - start,
+        )  # fmt: skip
+    if spec.space == "cartesian":
+        tm = task_metrics(result, spec.t_after)
+        rms, mx = 1e3 * tm.position_rms, 1e3 * tm.position_max
+        chatter, peak = float(np.sum(tm.torque_variation_per_s)), float(np.max(tm.max_abs_torque))
+    else:
+        jm = tracking_metrics(result, spec.t_after)
+        rms = math.degrees(float(np.max(jm.rms_error)))
+        mx = math.degrees(float(np.max(jm.max_error)))
+        chatter, peak = float(np.sum(jm.torque_variation_per_s)), float(np.max(jm.max_abs_torque))
+    return ValidationCell(
+        spec.space, spec.arm, spec.engine, spec.sensing, spec.controller, "ok", "",
+        rms, mx, peak, chatter, unit, time.perf_counter() - start,
+    )  # fmt: skip
+
+
+def _find(
+    cells: Sequence[ValidationCell], space: str, arm: str, engine: str, sensing: str, ctrl: str
+) -> ValidationCell | None:
+    for c in cells:
+        if (c.space, c.arm, c.engine, c.sensing, c.controller) == (
+            space,
+            arm,
+            engine,
+            sensing,
+            ctrl,
+        ):
+            return c
+    return None
+
+
+def validation_targets(cells: Sequence[ValidationCell]) -> list[dict[str, Any]]:
+    """The reality-gap targets, each with what was measured and whether it was met."""
+    out: list[dict[str, Any]] = []
+    smc = "SMC bound estimation"
+    for text, space, arms, limit in VALIDATION_TARGETS:
+        for arm in arms:
+            cell = _find(cells, space, arm, "mujoco", "realistic", smc)
+            if cell is None:
+                continue
+            met = cell.status == "ok" and cell.rms <= limit
+            out.append({"target": f"{text} ({arm})", "measured": cell.rms, "met": met})
+    for arm in VALIDATION_ARMS:
+        pin_cell = _find(cells, "joint", arm, "pinocchio", "exact", smc)
+        mj_cell = _find(cells, "joint", arm, "mujoco", "exact", smc)
+        if pin_cell is None or mj_cell is None:
+            continue
+        ratio = mj_cell.rms / pin_cell.rms if pin_cell.rms > 0 else math.nan
+        out.append(
+            {
+                "target": f"exact state: MuJoCo within 1.5x of the Pinocchio plant ({arm})",
+                "measured": ratio,
+                "met": bool(ratio <= 1.5),
+            }
+        )
+    counted = [c for c in cells if c.controller != NO_OBSERVER]
+    bad = [c for c in counted if c.status != "ok"]
+    out.append(
+        {
+            "target": f"no divergence in any cell ({len(counted)} cells; SMC-without-observer "
+            "rows excluded: they show the failure)",
+            "measured": len(bad),
+            "met": not bad,
+        }
+    )
+    return out
+
+
+def _fmt(x: float, unit: str) -> str:
+    if math.isnan(x):
+        return "—"
+    if unit == "deg" or unit == "mm":
+        return f"{x:.3g}"
+    return f"{x:.3g}"
+
+
+def _markdown(cells: Sequence[ValidationCell], report: dict[str, Any]) -> str:
+    lines = [
+        "# Validation on independent engines, under realistic sensing",
+        "",
+        "Generated by `smc-pin validate --out docs` "
+        f"({report['machine']}, {report['elapsed_s']:.0f} s on {report['workers']} workers); "
+        "the numbers below are that run's. See `smc_pin/benchmarks/validation.py` for the "
+        "scenarios.",
+        "",
+        "- **Engines.** `pinocchio`: smc_pin's own plant (RK4, `pin.aba`). `mujoco`: MuJoCo "
+        f"{report['versions'].get('mujoco', '?')} through its own URDF importer, RK4. "
+        f"`pybullet`: Bullet {report['versions'].get('pybullet', '?')} (PyBullet, DIRECT), its "
+        "semi-implicit Euler. All at 10 kHz under a torque held over each 1 ms period.",
+        "- **Sensing.** `exact`: the true state, the torque applied at once. `realistic`: "
+        "18-bit encoders (2π/2¹⁸ rad), velocity differenced from them through a 60 Hz "
+        "first-order filter, the torque landing one period late (`SensorModel.realistic()`).",
+        "- **Observer.** Under realistic sensing every law acts on the same `StateObserver` "
+        "(positions only, the controller's model, poles at exp(−0.45), one period of "
+        "prediction), which `JointSMC.auto(..., sensor=...)` builds into the SMC; "
+        "`SMC, no observer` is plain `auto()` fed the raw sensor.",
+        "- **Scenarios.** Joint: per-joint sinusoids of 0.4 rad at 0.25 Hz, 0.1 rad initial "
+        "error, an unknown 2 kg payload 5 cm past the last joint (paper arm: its 0.5 kg load), "
+        "worst-joint RMS and max error over t ≥ 3 s of 6 s. Cartesian: 5 cm-radius pose "
+        "circle at 0.5 Hz, 1 kg, position RMS and max over t ≥ 2 s of 5 s.",
+        "- **Columns.** Peak torque and chattering (total variation of u per second, summed "
+        "over joints) are over the same window.",
+        "",
+        "## Targets",
+        "",
+        "| target | measured | met |",
+        "| --- | --- | --- |",
+    ]
+    for t in report["targets"]:
+        measured = t["measured"]
+        shown = (
+            "—"
+            if measured is None or (isinstance(measured, float) and math.isnan(measured))
+            else f"{measured:.3g}"
+        )
+        lines.append(f"| {t['target']} | {shown} | {'yes' if t['met'] else '**no**'} |")
+    lines += ["", "## Where a law loses", ""]
+    lines += [f"- {s}" for s in report["findings"]] or ["- (none found)"]
+    for space, title in (("joint", "Joint space"), ("cartesian", "Cartesian pose circle")):
+        rows = [c for c in cells if c.space == space]
+        if not rows:
+            continue
+        unit = rows[0].unit
+        lines += [
+            "",
+            f"## {title}",
+            "",
+            f"| arm | engine | sensing | controller | RMS [{unit}] | max [{unit}] | "
+            "peak torque [N·m] | chattering [N·m/s] | status |",
+            "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        ]
+        for c in rows:
+            status = c.status if c.status == "ok" else f"**{c.status}**: {c.message[:80]}"
+            lines.append(
+                f"| {c.arm} | {c.engine} | {c.sensing} | {c.controller} | {_fmt(c.rms, unit)} | "
+                f"{_fmt(c.max, unit)} | {_fmt(c.peak_torque, '')} | {_fmt(c.chattering, '')} | "
+                f"{status} |"
+            )
+    return "\n".join(lines) + "\n"
+
+
+def _findings(cells: Sequence[ValidationCell]) -> list[str]:
+    """Plain sentences on where each law loses, from the table."""
+    out = []
+    keys = sorted({(c.space, c.arm, c.engine, c.sensing) for c in cells})
+    for space, arm, engine, sensing in keys:
+        group = [
+            c
+            for c in cells
+            if (c.space, c.arm, c.engine, c.sensing) == (space, arm, engine, sensing)
+        ]
+        smc = next((c for c in group if c.controller == "SMC bound estimation"), None)
+        if smc is None:
+            continue
+        for c in group:
+            if c is smc or c.controller == NO_OBSERVER:
+                continue
+            if c.status == "ok" and (smc.status != "ok" or c.rms < smc.rms):
+                out.append(
+                    f"{arm} ({space}), {engine}, {sensing}: {c.controller} {c.rms:.3g} {c.unit} "
+                    f"beats the SMC's {smc.rms:.3g} {c.unit}"
+                )
+    for c in cells:
+        if c.status != "ok":
+            where = f"{c.arm} ({c.space}), {c.engine}, {c.sensing}"
+            out.append(f"{where}: {c.controller} {c.status}: {c.message[:100]}")
+    return out
+
+
+def run_validation(
+    out: str | Path,
+    *,
+    quick: bool = False,
+    workers: int = 2,
+    engines: Sequence[str] = ENGINES,
+    log: Callable[[str], None] | None = None,
+) -> dict[str, Any]:
+    """Run every cell (in `workers` processes), write `validation.json` and `validation.md`.
+
+    Returns:
+        The report written to `validation.json` (cells, targets, findings, timing).
+    """
+    from tqdm import tqdm
+
+    from smc_pin.benchmarks.report import machine_description
+
+    folder = Path(out)
+    folder.mkdir(parents=True, exist_ok=True)
+    specs = validation_specs(quick, engines)
+    start = time.perf_counter()
+    done: dict[int, ValidationCell] = {}
+    bar = tqdm(total=len(specs), desc="validating", unit="run", disable=log is None)
+    if workers <= 1:
+        for i, spec in enumerate(specs):
+            done[i] = run_cell(spec)
+            bar.update(1)
+    else:
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            futures = {pool.submit(run_cell, spec): i for i, spec in enumerate(specs)}
+            for future in as_completed(futures):
+                done[futures[future]] = future.result()
+                bar.update(1)
+    bar.close()
+    cells = [done[i] for i in range(len(specs))]
+    versions: dict[str, str] = {"pinocchio": str(pin.__version__)}
+    try:
+        import mujoco
+
+        versions["mujoco"] = str(mujoco.__version__)
+    except ImportError:  # pragma: no cover - a dependency
+        pass
+    try:
+        from importlib.metadata import version
+
+        versions["pybullet"] = version("pybullet")
+    except Exception:
+        pass
+    report: dict[str, Any] = {
+        "machine": machine_description(),
+        "versions": versions,
+        "workers": workers,
+        "quick": quick,
+        "elapsed_s": time.perf_counter() - start,
+        "targets": validation_targets(cells),
+        "findings": _findings(cells),
+        "cells": [c.as_dict() for c in cells],
+    }
+    (folder / "validation.json").write_text(json.dumps(report, indent=1) + "\n", encoding="utf-8")
+    (folder / "validation.md").write_text(_markdown(cells, report), encoding="utf-8")
+    if log is not None:
+        log(f"wrote {folder / 'validation.json'} and {folder / 'validation.md'}")
+    return report
