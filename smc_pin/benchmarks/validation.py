@@ -131,9 +131,21 @@ class ValidationCell:
         return {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in out.items()}
 
 
-def validation_specs(quick: bool = False, engines: Sequence[str] = ENGINES) -> list[ValidationSpec]:
-    """Every cell of the table (`quick`: ur5 and the paper arm, 2 s runs, no Cartesian)."""
-    arms = ("ur5", "su_leung_2link") if quick else VALIDATION_ARMS
+def validation_specs(
+    quick: bool = False,
+    engines: Sequence[str] = ENGINES,
+    arms: Sequence[str] | None = None,
+) -> list[ValidationSpec]:
+    """Every cell of the table (`quick`: ur5 and the paper arm, 2 s runs, no Cartesian).
+
+    Args:
+        quick: the smoke run.
+        engines: the engines to run.
+        arms: the arms to run (default: all five; quick: ur5 and the paper arm). The Cartesian
+            circle runs on those of panda and ur5 among them.
+    """
+    if arms is None:
+        arms = ("ur5", "su_leung_2link") if quick else VALIDATION_ARMS
     duration, t_after = (2.0, 1.0) if quick else (6.0, 3.0)
     joint = [c for c in VALIDATION_CONTROLLERS if c != "task computed torque"]
     specs = []
@@ -147,7 +159,7 @@ def validation_specs(quick: bool = False, engines: Sequence[str] = ENGINES) -> l
                         ValidationSpec("joint", arm, engine, sensing, ctrl, duration, t_after)
                     )
     if not quick:
-        for arm in CARTESIAN_ARMS:
+        for arm in (a for a in CARTESIAN_ARMS if a in arms):
             for engine in engines:
                 for sensing in SENSINGS:
                     for ctrl in ("SMC bound estimation", "classic SMC", "task computed torque"):
@@ -396,6 +408,7 @@ def run_validation(
     quick: bool = False,
     workers: int = 2,
     engines: Sequence[str] = ENGINES,
+    arms: Sequence[str] | None = None,
     log: Callable[[str], None] | None = None,
 ) -> dict[str, Any]:
     """Run every cell (in `workers` processes), write `validation.json` and `validation.md`.
@@ -409,7 +422,7 @@ def run_validation(
 
     folder = Path(out)
     folder.mkdir(parents=True, exist_ok=True)
-    specs = validation_specs(quick, engines)
+    specs = validation_specs(quick, engines, arms)
     start = time.perf_counter()
     done: dict[int, ValidationCell] = {}
     bar = tqdm(total=len(specs), desc="validating", unit="run", disable=log is None)

@@ -32,6 +32,7 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     parser.add_argument(
         "--engines", nargs="+", choices=ENGINES, default=list(ENGINES), help="engines to run"
     )
+    parser.add_argument("--arms", nargs="+", default=None, help="arms to run (default: all)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.set_defaults(func=run)
 
@@ -43,6 +44,7 @@ def run(args: argparse.Namespace) -> int:
         quick=args.quick,
         workers=max(1, args.workers),
         engines=args.engines,
+        arms=args.arms,
         log=None if args.quiet else print,
     )
     for target in report["targets"]:

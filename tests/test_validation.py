@@ -1,0 +1,138 @@
+"""`smc-pin validate` and `smc-pin track --plant/--sensor`: the reality-gap product.
+
+The cells are checked against what they measure (a short MuJoCo run under realistic sensing
+tracks; the no-observer SMC does not), the target logic against hand-made cells, and the
+committed docs/validation.md against the docs/validation.json it was generated with.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from pathlib import Path
+
+import pytest
+
+from smc_pin.benchmarks.validation import (
+    NO_OBSERVER,
+    ValidationCell,
+    ValidationSpec,
+    run_cell,
+    validation_specs,
+    validation_targets,
+)
+from smc_pin.cli import main
+
+DOCS = Path(__file__).resolve().parents[1] / "docs"
+
+
+def _cell(arm, engine, sensing, ctrl, rms, status="ok", space="joint"):
+    unit = "mm" if space == "cartesian" else "deg"
+    return ValidationCell(
+        space, arm, engine, sensing, ctrl, status, "", rms, rms, 1.0, 1.0, unit, 0.1
+    )
+
+
+def test_the_table_covers_engines_sensing_arms_and_laws():
+    specs = validation_specs()
+    joint = {(s.arm, s.engine, s.sensing, s.controller) for s in specs if s.space == "joint"}
+    assert len(joint) == 5 * 3 * (4 + 5)  # four laws exact; four + the no-observer SMC realistic
+    cart = [s for s in specs if s.space == "cartesian"]
+    assert {s.arm for s in cart} == {"panda", "ur5"}
+    assert len(cart) == 2 * 3 * 2 * 3
+    assert {s.engine for s in specs} == {"pinocchio", "mujoco", "pybullet"}
+
+
+def test_a_realistic_mujoco_cell_tracks_and_the_no_observer_one_does_not():
+    spec = ValidationSpec("joint", "ur5", "mujoco", "realistic", "SMC bound estimation", 2.0, 1.0)
+    cell = run_cell(spec)
+    assert cell.status == "ok", cell.message
+    assert cell.rms < 0.1 and cell.unit == "deg"
+    assert cell.peak_torque > 1.0 and cell.chattering > 0.0
+    baseline = run_cell(
+        ValidationSpec("joint", "ur5", "pybullet", "realistic", "computed torque", 2.0, 1.0)
+    )
+    assert baseline.status == "ok" and baseline.rms > cell.rms  # CT misses on the nominal model
+
+
+def test_a_failing_cell_is_recorded_not_raised():
+    cell = run_cell(
+        ValidationSpec("joint", "no_such_arm", "mujoco", "exact", "computed torque", 1, 0.5)
+    )
+    assert cell.status == "failed"
+    assert "unknown robot" in cell.message
+    assert math.isnan(cell.rms) and cell.as_dict()["rms"] is None
+
+
+def test_targets_are_judged_from_the_cells():
+    smc = "SMC bound estimation"
+    cells = [
+        _cell("ur5", "mujoco", "realistic", smc, 0.2),
+        _cell("xarm7", "mujoco", "realistic", smc, 1.2),
+        _cell("ur5", "pinocchio", "exact", smc, 0.010),
+        _cell("ur5", "mujoco", "exact", smc, 0.016),
+        _cell("panda", "mujoco", "realistic", smc, 0.25, space="cartesian"),
+        _cell("ur5", "mujoco", "realistic", NO_OBSERVER, math.nan, status="diverged"),
+    ]
+    targets = {t["target"]: t for t in validation_targets(cells)}
+    assert targets["MuJoCo, realistic sensing, SMC: worst-joint RMS <= 0.5 deg (ur5)"]["met"]
+    assert not targets["MuJoCo, realistic sensing, SMC: worst-joint RMS <= 1.0 deg (xarm7)"]["met"]
+    ratio = targets["exact state: MuJoCo within 1.5x of the Pinocchio plant (ur5)"]
+    assert ratio["measured"] == pytest.approx(1.6) and not ratio["met"]
+    panda = "MuJoCo, realistic sensing, SMC: pose-circle position RMS <= 0.3 mm (panda)"
+    assert targets[panda]["met"]
+    divergence = next(t for t in targets.values() if t["target"].startswith("no divergence"))
+    assert divergence["met"]  # the no-observer row is shown, not counted
+    cells.append(_cell("ur5", "pybullet", "realistic", "classic SMC", math.nan, "diverged"))
+    divergence = next(
+        t for t in validation_targets(cells) if t["target"].startswith("no divergence")
+    )
+    assert not divergence["met"] and divergence["measured"] == 1
+
+
+def test_validate_command_writes_the_table(tmp_path, capsys):
+    out = tmp_path / "val"
+    code = main(
+        ["validate", "--quick", "--arms", "su_leung_2link", "--engines", "mujoco",
+         "--workers", "1", "--quiet", "--out", str(out)]
+    )  # fmt: skip
+    assert code == 0
+    report = json.loads((out / "validation.json").read_text())
+    assert len(report["cells"]) == 9
+    assert all(c["status"] == "ok" for c in report["cells"])
+    text = (out / "validation.md").read_text()
+    assert "| su_leung_2link | mujoco | realistic | SMC bound estimation |" in text
+    assert "MISSED" in capsys.readouterr().out or "met" in text
+
+
+def test_committed_validation_doc_matches_its_json():
+    """docs/validation.md is what `smc-pin validate --out docs` wrote with validation.json."""
+    report = json.loads((DOCS / "validation.json").read_text())
+    text = (DOCS / "validation.md").read_text()
+    assert not report["quick"]
+    assert len(report["cells"]) == len(validation_specs())
+    for target in report["targets"]:
+        row = re.search(re.escape(f"| {target['target']} |") + r" ([^|]+) \| (\S+) \|", text)
+        assert row is not None, target["target"]
+        assert row.group(2) == ("yes" if target["met"] else "**no**")
+        if target["measured"] is not None:
+            assert float(row.group(1)) == pytest.approx(target["measured"], rel=5e-3)
+
+
+def test_track_on_mujoco_with_realistic_sensing(tmp_path):
+    out = tmp_path / "trk"
+    code = main(
+        ["track", "--robot", "ur5", "--payload", "2", "--plant", "mujoco", "--sensor",
+         "realistic", "--duration", "2", "--no-html", "--quiet", "--out", str(out)]
+    )  # fmt: skip
+    assert code == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["plant"] == "mujoco" and metrics["sensor"] == "realistic"
+    assert max(metrics["rms_deg"]) < 0.1
+
+
+def test_track_rejects_an_unknown_plant(capsys):
+    with pytest.raises(SystemExit):
+        main(["track", "--robot", "ur5", "--plant", "bullet"])
+    assert "invalid choice: 'bullet'" in capsys.readouterr().err
