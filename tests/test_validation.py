@@ -136,3 +136,27 @@ def test_track_rejects_an_unknown_plant(capsys):
     with pytest.raises(SystemExit):
         main(["track", "--robot", "ur5", "--plant", "bullet"])
     assert "invalid choice: 'bullet'" in capsys.readouterr().err
+
+
+def test_readme_validation_figures_are_the_tables():
+    """Every `<!-- validation: space arm engine sensing controller -->N` figure of README.md is
+    that cell's RMS in docs/validation.json (`validation-chattering:` its chattering index), to
+    the digits written."""
+    readme = (DOCS.parent / "README.md").read_text()
+    cells = json.loads((DOCS / "validation.json").read_text())["cells"]
+    pattern = re.compile(
+        r"<!-- validation(-chattering)?: (\w+) (\S+) (\w+) (\w+) ([^>]+?) -->\s*([0-9.e+]+)"
+    )
+    found = pattern.findall(readme)
+    assert len(found) >= 8
+    for chatter, space, arm, engine, sensing, ctrl, shown in found:
+        cell = next(
+            c for c in cells
+            if (c["space"], c["arm"], c["engine"], c["sensing"], c["controller"])
+            == (space, arm, engine, sensing, ctrl)
+        )  # fmt: skip
+        value = cell["chattering" if chatter else "rms"]
+        digits = len(shown.split("e")[0].replace(".", "").lstrip("0"))
+        assert float(f"{value:.{digits}g}") == pytest.approx(float(shown), rel=1e-9), (
+            f"README says {shown} for {space} {arm} {engine} {sensing} {ctrl}; the table {value}"
+        )
