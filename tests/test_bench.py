@@ -6,8 +6,11 @@ import json
 
 import numpy as np
 import pinocchio as pin
+import pytest
 
-from smc_pin.benchmarks import TimingRow, control_energy, serial_chain, timing_targets
+from smc_pin.benchmarks import TimingRow, control_energy, headline, serial_chain, timing_targets
+from smc_pin.benchmarks.headline import fmt3
+from smc_pin.benchmarks.timing import REFERENCE, _time, timing_rows
 from smc_pin.cli import main
 from smc_pin.simulation import SimulationResult
 
@@ -24,16 +27,54 @@ def test_bench_quick_writes_json_markdown_and_figures(tmp_path, capsys):
     } <= controllers
     ops = {row["operation"] for row in report["timing"]}
     assert "3 x computeJointTorqueRegressor" in ops and "CartesianSMC.auto step (pose)" in ops
-    for row in report["timing"]:
-        assert row["median_us"] > 0 and row["p99_us"] >= row["median_us"]
-        if row["operation"] == "3 x computeJointTorqueRegressor":
-            assert row["ratio"] == 1.0
-    markdown = (tmp_path / "benchmarks.md").read_text()
-    assert "| case |" in markdown and "| robot |" in markdown and "| target |" in markdown
     assert "2 x computeJointTorqueRegressor" in ops and "CartesianSMC step (pose)" in ops
-    assert any("growth" in t["target"] for t in report["targets"])
-    assert report["simulator_real_time_factor"] > 0
-    assert list((tmp_path / "img").glob("bench_*.png"))
+    # the growth targets are the chains' medians, recomputed here from the timing rows
+    median = {(r["robot"], r["operation"]): r["median_us"] for r in report["timing"]}
+    growth = {t["target"]: t["measured"] for t in report["targets"] if "growth" in t["target"]}
+    assert len(growth) == 2
+    ref = "3 x computeJointTorqueRegressor"
+    for op in ("JointSMC step (base)", "CartesianSMC.auto step (pose)"):
+        step = median[("chain4", op)] / median[("chain2", op)]
+        reg = median[("chain4", ref)] / median[("chain2", ref)]
+        assert growth[f"{op}: growth chain2 -> chain4 <= the regressor's"] == (
+            f"{step:.1f}x vs {reg:.1f}x"
+        )
+    markdown = (tmp_path / "benchmarks.md").read_text()
+    assert "(this is a `--quick` run)" in markdown
+    for row in report["quality"]:  # every row of the JSON is a row of the table
+        assert f"| {row['case']} | {row['payload_kg']:g} |" in markdown
+        assert f"| {row['controller']} | {fmt3(row['rms'])} {row['unit']} |" in markdown
+    rtf = report["simulator_real_time_factor_runs"]
+    assert len(rtf) == 2 and report["simulator_real_time_factor"] == float(np.median(rtf))
+    assert json.loads((tmp_path / "headline.json").read_text()) == json.loads(
+        json.dumps(headline(report), ensure_ascii=False)
+    )
+    assert len(list((tmp_path / "img").glob("bench_*.png"))) == 3  # chains + two cases
+
+
+def test_timing_rows_take_the_median_round_ratio():
+    """20 rounds of 5 calls: the ratio is the median of the per-round ratios (not their mean,
+    not the ratio of overall medians when rounds differ), medians and p99 in µs."""
+    rounds = np.arange(1.0, 21.0)[:, None] * np.ones((1, 5)) * 1e-6  # round r: r µs
+    per_round_ratio = np.where(np.arange(20) < 9, 1.0, 2.0)[:, None]  # 9 rounds 1x, 11 rounds 2x
+    rows = timing_rows("x", 3, {REFERENCE: rounds, "step": rounds * per_round_ratio})
+    ref, step = rows
+    assert ref.operation == REFERENCE and ref.ratio == 1.0
+    assert ref.median_us == pytest.approx(10.5) and ref.p99_us == pytest.approx(20.0)
+    assert step.ratio == pytest.approx(2.0)  # the mean of the ratios would be 1.55
+    assert step.median_us == pytest.approx(np.median(rounds * per_round_ratio) * 1e6)
+
+
+def test_time_measures_each_call_with_the_clock():
+    now = [0.0]
+    calls = {
+        "a": lambda: now.__setitem__(0, now[0] + 2.0),
+        "b": lambda: now.__setitem__(0, now[0] + 3.0),
+    }
+    samples = _time(calls, repeats=40, rounds=4, clock=lambda: now[0])
+    assert samples["a"].shape == (4, 10) and samples["b"].shape == (4, 10)
+    assert np.all(samples["a"] == 2.0) and np.all(samples["b"] == 3.0)
+    assert now[0] == 2.0 + 3.0 + 40 * (2.0 + 3.0)  # one warm-up call each, then 40 timed
 
 
 def test_serial_chain_is_a_valid_arm():
@@ -78,5 +119,5 @@ def test_timing_targets_compare_ratios_and_growth():
         f"CartesianSMC.auto step (pose) on panda <= 2.5 x {ref}": False,
         "JointSMC step (base): growth chain2 -> chain30 <= the regressor's": True,
         "CartesianSMC.auto step (pose): growth chain2 -> chain30 <= the regressor's": False,
-        "smc-pin paper --case all <= 10 s wall": False,
+        "smc-pin paper <= 10 s wall (median run)": False,
     }

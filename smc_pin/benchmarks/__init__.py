@@ -1,7 +1,8 @@
 """Benchmarks: tracking quality against baselines, and the cost of a control step."""
 
+from smc_pin.benchmarks.headline import Figure, headline
 from smc_pin.benchmarks.quality import CONTROLLER_GAINS, QualityRow, control_energy, run_quality
-from smc_pin.benchmarks.report import machine_description, run_bench
+from smc_pin.benchmarks.report import machine_description, run_bench, write_headline
 from smc_pin.benchmarks.timing import (
     TIMING_TARGETS,
     TimingRow,
@@ -13,13 +14,16 @@ from smc_pin.benchmarks.timing import (
 __all__ = [
     "CONTROLLER_GAINS",
     "TIMING_TARGETS",
+    "Figure",
     "QualityRow",
     "TimingRow",
     "control_energy",
+    "headline",
     "machine_description",
     "run_bench",
     "run_quality",
     "serial_chain",
     "time_robot",
     "timing_targets",
+    "write_headline",
 ]

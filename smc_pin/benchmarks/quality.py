@@ -28,13 +28,32 @@ from smc_pin.controllers import (
     TaskComputedTorque,
 )
 from smc_pin.controllers.gains import auto_joint_gains, parameter_scales
+from smc_pin.errors import ConfigurationError
 from smc_pin.regressor import PaperRegressor, SlotineLiRegressor
 from smc_pin.robot import Robot, load_robot
 from smc_pin.simulation import Friction, SimulationResult, simulate
 from smc_pin.simulation.tracking import payload_past_last_joint
 from smc_pin.trajectories import CircleTrajectory, PaperTrajectory, SinusoidTrajectory, frame_pose
 
-__all__ = ["CONTROLLER_GAINS", "QualityRow", "control_energy", "quality_cases", "run_quality"]
+__all__ = [
+    "ARM_CLASSIC_SIZED_KG",
+    "CONTROLLER_GAINS",
+    "PAPER_CLASSIC_SIZED_KG",
+    "PAPER_LOAD_PER_KG",
+    "QualityRow",
+    "control_energy",
+    "quality_cases",
+    "run_quality",
+]
+
+PAPER_LOAD_PER_KG = 0.5
+"""On the paper arm, each benchmark kg is this many kg at the tip of link 2 (the paper's load)."""
+
+PAPER_CLASSIC_SIZED_KG = 0.5
+"""The paper-arm classic SMC's fixed bounds are sized for this load at the tip of link 2 [kg]."""
+
+ARM_CLASSIC_SIZED_KG = 3.0
+"""The arms' classic SMC's fixed bounds are sized for this payload [kg]."""
 
 CONTROLLER_GAINS: dict[str, str] = {
     "SMC bound estimation": (
@@ -127,7 +146,8 @@ def quality_cases(quick: bool) -> list[_Case]:
 
 def _paper_controllers(robot: Robot) -> dict[str, Controller]:
     reg = PaperRegressor(robot)
-    worst = reg.parameters(robot.with_payload(0.5, (0.8, 0.0, 0.0), joint="joint2"))
+    sized = robot.with_payload(PAPER_CLASSIC_SIZED_KG, (0.8, 0.0, 0.0), joint="joint2")
+    worst = reg.parameters(sized)
     return {
         "SMC bound estimation": JointSMC(
             reg, 4.0, 8.0, (0.2, 0.15, 0.1), (0.8, 0.2, 0.2), boundary_layer=0.05
@@ -141,7 +161,7 @@ def _paper_controllers(robot: Robot) -> dict[str, Controller]:
 def _arm_controllers(robot: Robot, q_home: np.ndarray, cartesian: bool) -> dict[str, Controller]:
     reg = SlotineLiRegressor(robot, "base")
     alpha0 = reg.parameters()
-    worst = reg.parameters(payload_past_last_joint(robot, 3.0))
+    worst = reg.parameters(payload_past_last_joint(robot, ARM_CLASSIC_SIZED_KG))
     eta = 1.5 * np.abs(worst - alpha0)
     omega = 20.0
     if cartesian:
@@ -180,6 +200,10 @@ def run_quality(
     quick: bool = False,
     payloads: Sequence[float] | None = None,
     progress: Callable[[str], None] | None = None,
+    *,
+    cases: Sequence[str] | None = None,
+    frictions: Sequence[bool] = (False, True),
+    controllers: Sequence[str] | None = None,
 ) -> tuple[list[QualityRow], dict[str, SimulationResult]]:
     """Run every controller on every case, payload and friction setting.
 
@@ -187,6 +211,9 @@ def run_quality(
         quick: two short cases and one payload (a smoke run, for CI).
         payloads: unknown payloads [kg]; default 0, 1 and 3 (quick: 1).
         progress: called with a description before each run.
+        cases: only the cases of these names (default all; the tests rerun single rows).
+        frictions: the friction settings to run.
+        controllers: only the controllers of these names (default all).
 
     Returns:
         The rows, and the results of the 1 kg, friction-free runs by `case/controller` (for the
@@ -195,19 +222,28 @@ def run_quality(
     masses = list(payloads) if payloads is not None else ([1.0] if quick else [0.0, 1.0, 3.0])
     rows: list[QualityRow] = []
     kept: dict[str, SimulationResult] = {}
-    for case in quality_cases(quick):
+    chosen = quality_cases(quick)
+    if cases is not None:
+        known = {c.name for c in chosen}
+        unknown = sorted(set(cases) - known)
+        if unknown:
+            raise ConfigurationError(f"unknown quality case(s) {unknown}; known: {sorted(known)}")
+        chosen = [c for c in chosen if c.name in cases]
+    for case in chosen:
         robot = load_robot(case.robot, load_geometry=False)
         paper = case.robot == "su_leung_2link"
         for mass in masses:
-            for friction in (False, True):
+            for friction in frictions:
                 plant = _plant(robot, mass, paper)
                 fric = (Friction(3.0, 2.0) if paper else Friction(1.0, 0.5)) if friction else None
                 q_home = robot.home()
                 if paper:
-                    controllers = _paper_controllers(robot)
+                    built = _paper_controllers(robot)
                 else:
-                    controllers = _arm_controllers(robot, q_home, case.cartesian)
-                for name, ctrl in controllers.items():
+                    built = _arm_controllers(robot, q_home, case.cartesian)
+                for name, ctrl in built.items():
+                    if controllers is not None and name not in controllers:
+                        continue
                     if progress is not None:
                         progress(f"{case.name}, {mass:g} kg, friction {friction}: {name}")
                     row, result = _run(case, ctrl, name, plant, mass, fric, robot, q_home, paper)
@@ -225,7 +261,7 @@ def _plant(robot: Robot, mass: float, paper: bool) -> Robot:
     if mass == 0:
         return robot
     if paper:  # the paper's load is at the tip of link 2; scale it with the benchmark's mass
-        return robot.with_payload(0.5 * mass, (0.8, 0.0, 0.0), joint="joint2")
+        return robot.with_payload(PAPER_LOAD_PER_KG * mass, (0.8, 0.0, 0.0), joint="joint2")
     return payload_past_last_joint(robot, mass)
 
 

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import platform
+import statistics
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -14,19 +16,21 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from smc_pin._version import __version__
+from smc_pin.benchmarks.headline import AUTO_ARMS, fmt3, headline
 from smc_pin.benchmarks.quality import CONTROLLER_GAINS, QualityRow, run_quality
 from smc_pin.benchmarks.timing import (
     TimingRow,
+    paper_command_runs,
     serial_chain,
     simulator_real_time_factor,
     time_robot,
     timing_targets,
-    wall_time_paper,
 )
 from smc_pin.robot import load_robot
 from smc_pin.simulation import SimulationResult
+from smc_pin.simulation.tracking import run_cartesian_tracking, run_joint_tracking
 
-__all__ = ["machine_description", "run_bench"]
+__all__ = ["machine_description", "run_bench", "write_headline"]
 
 ARMS = ("ur5", "panda", "xarm7", "z1")
 CHAINS = (2, 4, 8, 16, 30)
@@ -55,6 +59,11 @@ def run_bench(
 ) -> dict[str, Any]:
     """Run the quality and timing benchmarks; write `bench.json`, `benchmarks.md`, figures.
 
+    Also writes `headline.json`, the README's figures (`smc_pin.benchmarks.headline`); a full
+    run adds the runs behind the README's other figures: `smc-pin paper` three times (wall
+    times, its table, the size of its HTML), `JointSMC.auto` on four arms with 2 kg and
+    `CartesianSMC.auto` on Panda with 1 kg (what `smc-pin track` runs).
+
     Args:
         out_dir: the folder to write to (`docs` regenerates docs/benchmarks.md).
         quick: a short smoke run (CI).
@@ -72,26 +81,63 @@ def run_bench(
     for n in CHAINS[:2] if quick else CHAINS:
         log(f"timing: chain of {n}")
         timing += time_robot(serial_chain(n), repeats)
-    rtf = simulator_real_time_factor(0.5 if quick else 2.0)
-    paper_wall = None if quick else wall_time_paper()
-    report = {
+    log("timing: simulator real-time factor")
+    rtf = simulator_real_time_factor(0.5 if quick else 2.0, runs=2 if quick else 5)
+    paper: dict[str, Any] | None = None
+    if not quick:
+        log("timing: smc-pin paper, 3 runs")
+        runs = paper_command_runs(3)
+        paper = runs._asdict()
+    report: dict[str, Any] = {
         "version": __version__,
         "quick": quick,
         "machine": machine_description(),
+        "cores": os.cpu_count(),
         "quality": [r.as_dict() for r in rows],
         "timing": [t.as_dict() for t in timing],
-        "simulator_real_time_factor": rtf,
-        "paper_all_wall_s": paper_wall,
-        "targets": timing_targets(timing, paper_wall),
+        "simulator_real_time_factor": statistics.median(rtf),
+        "simulator_real_time_factor_runs": rtf,
+        "paper_all_wall_s": None if paper is None else statistics.median(paper["wall_s"]),
+        "paper": paper,
+        "targets": [],
         "gains": CONTROLLER_GAINS,
-        "elapsed_s": time.perf_counter() - start,
     }
+    if not quick:
+        report.update(_readme_runs(log))
+    report["targets"] = timing_targets(timing, report["paper_all_wall_s"])
+    report["elapsed_s"] = time.perf_counter() - start
     (out / "bench.json").write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
+    write_headline(report, out)
     figures = _figures(rows, timing, kept, out / "img")
     (out / "benchmarks.md").write_text(
         _markdown(report, rows, timing, figures, out), encoding="utf-8"
     )
     return report
+
+
+def write_headline(report: dict[str, Any], out_dir: str | Path) -> Path:
+    """Write `headline.json` (the README's figures, `headline(report)`) into `out_dir`."""
+    path = Path(out_dir) / "headline.json"
+    text = json.dumps(headline(report), indent=2, ensure_ascii=False) + "\n"
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def _readme_runs(log: Callable[[str], None]) -> dict[str, Any]:
+    """The runs behind the README's `JointSMC.auto` and `smc-pin track` sentences."""
+    auto = {}
+    for name in AUTO_ARMS:
+        log(f"readme: JointSMC.auto on {name}, 2 kg")
+        run = run_joint_tracking(load_robot(name, load_geometry=False), payload_kg=2.0)
+        auto[name] = [math.degrees(x) for x in run.metrics.rms_error]
+    log("readme: CartesianSMC.auto on panda, pose circle, 1 kg")
+    cart = run_cartesian_tracking(load_robot("panda", load_geometry=False), payload_kg=1.0)
+    track = {
+        "position_rms_mm": 1e3 * cart.metrics.position_rms,
+        "orientation_rms_deg": math.degrees(cart.metrics.orientation_rms),
+        "joint_drift_rad": cart.joint_drift,
+    }
+    return {"auto_rms_deg": auto, "track_panda_pose": track}
 
 
 def _figures(
@@ -146,12 +192,6 @@ def _figures(
     return written
 
 
-def _fmt(x: float, digits: int = 3) -> str:
-    if x is None or (isinstance(x, float) and np.isnan(x)):
-        return "diverged"
-    return f"{x:.{digits}g}"
-
-
 def _markdown(
     report: dict[str, Any],
     rows: list[QualityRow],
@@ -183,8 +223,8 @@ def _markdown(
     for r in rows:
         lines.append(
             f"| {r.case} | {r.payload_kg:g} | {'yes' if r.friction else 'no'} | {r.controller} | "
-            f"{_fmt(r.rms)} {r.unit} | {_fmt(r.max)} {r.unit} | {_fmt(r.peak_torque)} | "
-            f"{_fmt(r.chattering)} | {_fmt(r.energy)} |"
+            f"{fmt3(r.rms)} {r.unit} | {fmt3(r.max)} {r.unit} | {fmt3(r.peak_torque)} | "
+            f"{fmt3(r.chattering)} | {fmt3(r.energy)} |"
         )
     lines += ["", "Gains:", ""]
     lines += [f"- **{name}**: {text}" for name, text in report["gains"].items()]
@@ -220,14 +260,19 @@ def _markdown(
             f"| {t.robot} | {t.nv} | {t.operation} | {t.median_us:.1f} | {t.p99_us:.1f} "
             f"| {t.ratio:.2f} |"
         )
+    rtf = report["simulator_real_time_factor_runs"]
     lines += [
         "",
         f"Simulator real-time factor (ur5, JointSMC.auto, 1 kHz control, RK4 at 10 kHz): "
-        f"{report['simulator_real_time_factor']:.2f}.",
+        f"{statistics.median(rtf):.2f} (median of {len(rtf)} runs, "
+        f"{min(rtf):.2f}–{max(rtf):.2f}).",
     ]
-    if report["paper_all_wall_s"] is not None:
+    if report["paper"] is not None:
+        walls = report["paper"]["wall_s"]
         lines.append(
-            f"`smc-pin paper --case all --no-html` wall time: {report['paper_all_wall_s']:.1f} s."
+            "`smc-pin paper` (all cases, with the HTML) wall time: "
+            f"{statistics.median(walls):.1f} s (median of {len(walls)} runs in fresh processes, "
+            f"{min(walls):.1f}–{max(walls):.1f} s)."
         )
     lines += ["", "## Figures", ""]
     lines += [f"![{p.stem}]({p.relative_to(out).as_posix()})" for p in figures]

@@ -12,7 +12,7 @@ import sys
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -34,12 +34,14 @@ from smc_pin.trajectories import SinusoidTrajectory, frame_pose
 __all__ = [
     "REFERENCE",
     "TIMING_TARGETS",
+    "PaperRuns",
     "TimingRow",
+    "paper_command_runs",
     "serial_chain",
     "simulator_real_time_factor",
     "time_robot",
+    "timing_rows",
     "timing_targets",
-    "wall_time_paper",
 ]
 
 
@@ -55,7 +57,7 @@ TIMING_TARGETS: dict[str, float] = {
 """Largest ratio (step ÷ `REFERENCE`) aimed at on 7-joint arms; `JointSMC.auto` has none."""
 
 PAPER_TARGET_S = 10.0
-"""Wall time aimed at for `smc-pin paper --case all` on a 2-core machine [s]."""
+"""Wall time aimed at for `smc-pin paper` (all cases, with the HTML) on 2 cores [s]."""
 
 
 @dataclass(frozen=True)
@@ -119,7 +121,10 @@ def _stepper(
 
 
 def _time(
-    calls: dict[str, Callable[[], Any]], repeats: int, rounds: int = 20
+    calls: dict[str, Callable[[], Any]],
+    repeats: int,
+    rounds: int = 20,
+    clock: Callable[[], float] = time.perf_counter,
 ) -> dict[str, np.ndarray]:
     """Per-call times [s] of each callable, `(rounds, repeats // rounds)`, in interleaved rounds.
 
@@ -128,7 +133,6 @@ def _time(
     """
     per_round = max(1, repeats // rounds)
     samples = {name: np.empty((rounds, per_round)) for name in calls}
-    clock = time.perf_counter
     for fn in calls.values():
         fn()  # warm up
     for r in range(rounds):
@@ -191,12 +195,20 @@ def time_robot(robot: Robot, repeats: int = 2000, controllers: bool = True) -> l
         calls["CartesianSMC step (pose)"] = lambda: plain_cart.step(q, v, pose, twist, twist, 1e-3)
         tct = TaskComputedTorque(robot, frame, "pose", Kp=100.0, Kd=20.0)
         calls["TaskComputedTorque step (pose)"] = lambda: tct.step(q, v, pose, twist, twist, 1e-3)
-    times = _time(calls, repeats)
+    return timing_rows(robot.name, robot.nv, _time(calls, repeats))
+
+
+def timing_rows(robot: str, nv: int, times: dict[str, np.ndarray]) -> list[TimingRow]:
+    """Rows from per-call times [s], `(rounds, calls)` per operation, `REFERENCE` among them.
+
+    The ratio of an operation is the median over the rounds of (its median in the round ÷ the
+    reference's median in the same round): a slow spell that hits a whole round cancels.
+    """
     reference = np.median(times[REFERENCE], axis=1)  # per round
     return [
         TimingRow(
-            robot.name,
-            robot.nv,
+            robot,
+            nv,
             name,
             1e6 * float(np.median(t)),
             1e6 * float(np.percentile(t, 99)),
@@ -206,39 +218,59 @@ def time_robot(robot: Robot, repeats: int = 2000, controllers: bool = True) -> l
     ]
 
 
-def simulator_real_time_factor(duration: float = 2.0) -> float:
-    """Simulated seconds per wall second: ur5, `JointSMC.auto` at 1 kHz, plant RK4 at 10 kHz."""
+def simulator_real_time_factor(duration: float = 2.0, runs: int = 1) -> list[float]:
+    """Simulated seconds per wall second, per run: ur5, `JointSMC.auto` at 1 kHz, RK4 at 10 kHz."""
     robot = load_robot("ur5", load_geometry=False)
-    ctrl = JointSMC.auto(robot, 1e-3)
     q0 = robot.home()
-    start = time.perf_counter()
-    simulate(robot, ctrl, SinusoidTrajectory(q0, 0.4, 0.25), duration, progress=False)
-    return duration / (time.perf_counter() - start)
-
-
-def wall_time_paper() -> float:
-    """Wall time [s] of `smc-pin paper --case all --no-html` in a fresh process."""
-    import tempfile
-
-    with tempfile.TemporaryDirectory() as out:
+    factors = []
+    for _ in range(runs):
+        ctrl = JointSMC.auto(robot, 1e-3)
         start = time.perf_counter()
-        subprocess.run(
-            [
-                sys.executable,
-                "-m",
-                "smc_pin",
-                "paper",
-                "--case",
-                "all",
-                "--quiet",
-                "--no-html",
-                "--out",
-                out,
-            ],
-            check=True,
-            capture_output=True,
-        )
-        return time.perf_counter() - start
+        simulate(robot, ctrl, SinusoidTrajectory(q0, 0.4, 0.25), duration, progress=False)
+        factors.append(duration / (time.perf_counter() - start))
+    return factors
+
+
+class PaperRuns(NamedTuple):
+    """What `smc-pin paper` (the README's command) did in `runs` fresh processes.
+
+    Attributes:
+        wall_s: wall time of each run [s].
+        table: the table the last run printed (the README shows it).
+        metrics: the last run's `metrics.json`.
+        html_bytes: the size of its `paper.html` [bytes].
+    """
+
+    wall_s: list[float]
+    table: str
+    metrics: dict[str, Any]
+    html_bytes: int
+
+
+def paper_command_runs(runs: int = 3) -> PaperRuns:
+    """Run `smc-pin paper --quiet` (all cases, with the HTML) `runs` times in fresh processes."""
+    import json
+    import tempfile
+    from pathlib import Path
+
+    walls: list[float] = []
+    stdout = ""
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp)
+        for _ in range(runs):
+            start = time.perf_counter()
+            proc = subprocess.run(
+                [sys.executable, "-m", "smc_pin", "paper", "--quiet", "--out", str(out)],
+                check=True,
+                capture_output=True,
+                text=True,
+            )
+            walls.append(time.perf_counter() - start)
+            stdout = proc.stdout
+        metrics = json.loads((out / "metrics.json").read_text(encoding="utf-8"))
+        html_bytes = (out / "paper.html").stat().st_size
+    table = stdout.split("\n\n", 1)[0].rstrip()
+    return PaperRuns(walls, table, metrics, html_bytes)
 
 
 def timing_targets(timing: list[TimingRow], paper_wall_s: float | None) -> list[dict[str, Any]]:
@@ -279,7 +311,7 @@ def timing_targets(timing: list[TimingRow], paper_wall_s: float | None) -> list[
     if paper_wall_s is not None:
         out.append(
             {
-                "target": f"smc-pin paper --case all <= {PAPER_TARGET_S:g} s wall",
+                "target": f"smc-pin paper <= {PAPER_TARGET_S:g} s wall (median run)",
                 "measured": f"{paper_wall_s:.1f} s",
                 "met": paper_wall_s <= PAPER_TARGET_S,
             }
