@@ -38,7 +38,7 @@ BAD_URDFS = {
     "not xml": ("hello <<<", "not XML"),
     "empty": ("", "not XML"),
     "not a urdf": ("<?xml version='1.0'?><html><body/></html>", "not a URDF"),
-    "truncated": (SU_LEUNG[: len(SU_LEUNG) // 2], ""),
+    "truncated": (SU_LEUNG[: len(SU_LEUNG) // 2], "not XML"),
     "no movable joint": (SU_LEUNG.replace('type="revolute"', 'type="fixed"'), "no movable joint"),
     "kinematic loop": (
         SU_LEUNG.replace(
@@ -87,7 +87,7 @@ def test_bad_urdf_gives_a_clear_smc_pin_error(tmp_path, case):
         with pytest.raises(RobotLoadError) as info:
             load_robot(path)
     assert isinstance(info.value, SmcPinError)
-    assert fragment in str(info.value)
+    assert fragment and fragment in str(info.value)
 
 
 def test_link_without_inertial_warns(tmp_path):
@@ -228,9 +228,9 @@ def test_bad_step_inputs_are_rejected_before_any_state_changes(which, bad):
         after = (ctrl.eta, ctrl.sigma, ctrl.s, ctrl.Phi_T_s, ctrl.q_error)
         for a, b in zip(before, after, strict=True):
             np.testing.assert_array_equal(a, b)
-    else:  # only a valid value may pass, e.g. a list of two finite floats
+    else:  # only a valid value may pass: two finite floats (q, v, q_d, v_d, a_d of this arm)
         arr = np.asarray(args[which], dtype=float)
-        assert np.all(np.isfinite(arr))
+        assert which != 5 and arr.shape == (2,) and np.all(np.isfinite(arr)), args[which]
 
 
 @pytest.mark.parametrize("dt", [0.0, -1e-3, math.nan, math.inf])

@@ -153,6 +153,17 @@ def test_su_leung_metrics_match_saved_result(su_leung_track):
 
 
 # --- Cartesian, pose mode ----------------------------------------------------------------
+# measured on these 1.5 s runs (t >= 0.75 s): position RMS [mm], orientation RMS [deg]; the
+# bounds are 1.5x these, so a 2x regression of the tracking fails
+UR5_POSE_MEASURED = {
+    "circle": (0.0229, 0.00768),
+    "figure8": (0.0152, 0.00703),
+    "line": (0.00091, 2e-6),
+}
+UR5_JOINT_MEASURED_DEG = 0.0223  # worst joint RMS, 2 kg payload, t >= 0.75 s of 1.5 s
+MARGIN = 1.5
+
+
 @pytest.mark.parametrize("trajectory", ["circle", "figure8", "line"])
 def test_ur5_pose_track_has_orientation_metrics(tmp_path, trajectory):
     args = ["--robot", "ur5", "--space", "cartesian", "--mode", "pose"]
@@ -166,6 +177,13 @@ def test_ur5_pose_track_has_orientation_metrics(tmp_path, trajectory):
     assert isinstance(metrics["orientation_rms_deg"], float)
     assert isinstance(metrics["orientation_max_deg"], float)
     assert metrics["orientation_max_deg"] >= metrics["orientation_rms_deg"] >= 0.0
+    position_mm, orientation_deg = UR5_POSE_MEASURED[trajectory]
+    assert metrics["position_rms_mm"] <= MARGIN * position_mm, metrics["position_rms_mm"]
+    # orientation from the saved run, unrounded (the line's is about 2e-6 deg)
+    saved = SimulationResult.load(tmp_path / "result.npz")
+    ang = np.linalg.norm(saved.x_error[_window(saved, metrics["window_start_s"]), 3:], axis=1)
+    orientation_rms = math.degrees(math.sqrt(np.mean(ang**2)))
+    assert 0.0 < orientation_rms <= MARGIN * orientation_deg, orientation_rms
     result = SimulationResult.load(tmp_path / "result.npz")
     assert result.x_error.shape == (len(result.t), 6)
     assert result.info["trajectory"] == trajectory
@@ -185,6 +203,7 @@ def test_ur5_joint_track_writes_joint_metrics(tmp_path):
     assert {"rms_deg", "max_deg", "t_converge_1deg", "max_abs_torque", "eta_final"} <= set(metrics)
     assert metrics["space"] == "joint" and metrics["trajectory"] == "sinusoid"
     assert len(metrics["rms_deg"]) == 6 and len(metrics["max_deg"]) == 6
+    assert max(metrics["rms_deg"]) <= MARGIN * UR5_JOINT_MEASURED_DEG, metrics["rms_deg"]
     for name in ("track_errors.png", "track_torques.png", "track_eta.png"):
         assert (tmp_path / name).stat().st_size > 1000, name
     result = SimulationResult.load(tmp_path / "result.npz")
