@@ -332,7 +332,7 @@ def _quality_figures(rows: list[Mapping[str, Any]], quick: bool) -> dict[str, Fi
         best = min(float(r["rms"]) for r in others)
         ratio = rms(case, kg, friction, SMC) / best
         (above if best >= RATIO_FLOOR[others[0]["unit"]] else below).append(ratio)
-    fig("ratio_min", min(above + below), None, "SMC ÷ better of classic and Slotine-Li, min")
+    fig("ratio_min", min(above), None, "SMC ÷ better of classic and Slotine-Li, min above floor")
     fig("ratio_max_above", max(above), None, "the same, max where the better one is above floor")
     cond("floor_deg", RATIO_FLOOR["deg"], "floor [deg]")
     cond("floor_mm", RATIO_FLOOR["mm"], "floor [mm]")
