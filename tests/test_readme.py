@@ -67,11 +67,21 @@ def _parses(argv: list[str]) -> bool:
 
 def test_readme_python_example_runs_and_tracks(tmp_path, monkeypatch):
     blocks = [body for lang, body in _fenced() if lang == "python"]
-    assert len(blocks) == 1, "README has one Python example"
+    assert len(blocks) == 2, "README has two Python examples, the second continuing the first"
     code = blocks[0]
     assert "duration=5.0" in code
     monkeypatch.chdir(tmp_path)
-    exec(compile(code.replace("duration=5.0", "duration=1.0"), "README.md", "exec"), {})
+    namespace: dict[str, object] = {}
+    exec(compile(code.replace("duration=5.0", "duration=1.0"), "README.md", "exec"), namespace)
+    # the MuJoCo example, on the first one's arm, payload and start
+    assert ", 5.0, sensor=sensor)" in blocks[1]
+    second = blocks[1].replace(", 5.0, sensor=sensor)", ", 1.0, sensor=sensor)")
+    exec(compile(second, "README.md", "exec"), namespace)
+    mujoco = namespace["result"]
+    assert isinstance(mujoco, SimulationResult) and mujoco.info["plant"] == "mujoco"
+    mujoco_rms = np.degrees(tracking_metrics(mujoco, 0.5).rms_error).max()
+    # measured 0.0221° over t >= 0.5 s under realistic sensing; 1.5x that
+    assert mujoco_rms <= 1.5 * 0.0221, mujoco_rms
     result = SimulationResult.load(tmp_path / "ur5.npz")
     assert result.t[-1] == pytest.approx(1.0)
     rms_deg = np.degrees(tracking_metrics(result, 0.5).rms_error)
