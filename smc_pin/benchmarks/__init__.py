@@ -3,6 +3,7 @@
 from smc_pin.benchmarks.headline import Figure, headline
 from smc_pin.benchmarks.quality import CONTROLLER_GAINS, QualityRow, control_energy, run_quality
 from smc_pin.benchmarks.report import machine_description, run_bench, write_headline
+from smc_pin.benchmarks.simulate_overhead import OverheadRow, simulate_overhead
 from smc_pin.benchmarks.timing import (
     TIMING_TARGETS,
     TimingRow,
@@ -15,6 +16,7 @@ __all__ = [
     "CONTROLLER_GAINS",
     "TIMING_TARGETS",
     "Figure",
+    "OverheadRow",
     "QualityRow",
     "TimingRow",
     "control_energy",
@@ -23,6 +25,7 @@ __all__ = [
     "run_bench",
     "run_quality",
     "serial_chain",
+    "simulate_overhead",
     "time_robot",
     "timing_targets",
     "write_headline",

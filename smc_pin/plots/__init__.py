@@ -1,5 +1,6 @@
 """Figures of simulation results (matplotlib, headless)."""
 
+from smc_pin.plots.campaign import CAMPAIGN_FIGURES, campaign_figures
 from smc_pin.plots.cartesian import desired_positions, plot_task_run
 from smc_pin.plots.joint import (
     PAPER_FIGURES,
@@ -10,7 +11,9 @@ from smc_pin.plots.joint import (
 )
 
 __all__ = [
+    "CAMPAIGN_FIGURES",
     "PAPER_FIGURES",
+    "campaign_figures",
     "desired_positions",
     "paper_figures",
     "plot_comparison",

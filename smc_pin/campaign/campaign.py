@@ -1,0 +1,287 @@
+"""`Campaign`: a spec's episodes run on Dask distributed, streamed to disk, resumable.
+
+The embedded default is a `LocalCluster` of processes with one thread each (as many as cores),
+its scheduler, workers and dashboard on 127.0.0.1. With a `scheduler` address (or
+`DASK_SCHEDULER_ADDRESS`) or a `Client`, the same campaign runs on an existing cluster.
+Episodes go out in batches of a few seconds of work (Dask costs about 1 ms a task); every
+finished batch is written at once to `DIR/parts/`, so an interrupted run loses only the batches
+in flight; the parts are merged into `DIR/episodes.parquet` at the end (or on interrupt).
+Episodes are keyed by a hash of their definition and the package version: a rerun into the
+same folder runs only the missing ones.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+import os
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from smc_pin._version import __version__
+from smc_pin.campaign.episode import EPISODE_COLUMNS, Episode, episodes_of, run_batch
+from smc_pin.campaign.result import CampaignResult, summarize, write_summary
+from smc_pin.campaign.spec import CampaignSpec
+from smc_pin.errors import ConfigurationError
+
+if TYPE_CHECKING:
+    import pandas as pd
+    from distributed import Client
+
+__all__ = ["Campaign"]
+
+_PARTS = "parts"
+#: wall time of one episode per simulated second, a first guess to size the batches
+_WALL_PER_SIM_S = 1.5
+
+
+class Campaign:
+    """A campaign ready to run: its spec and the episodes it defines.
+
+    Args:
+        spec: the checked spec (`CampaignSpec.from_toml` / `from_dict`).
+    """
+
+    def __init__(self, spec: CampaignSpec) -> None:
+        if not isinstance(spec, CampaignSpec):
+            raise ConfigurationError(f"spec must be a CampaignSpec, got {type(spec).__name__}")
+        self.spec = spec
+        self.episodes: list[Episode] = episodes_of(spec)
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> Campaign:
+        """The campaign of a TOML spec file (checked before any work; see `CampaignSpec`)."""
+        return cls(CampaignSpec.from_toml(path))
+
+    def batches(
+        self, pending: Sequence[Episode], workers: int, task_s: float
+    ) -> list[list[Episode]]:
+        """Pending episodes in tasks of about `task_s` seconds, at least 4 tasks per worker."""
+        guess = _WALL_PER_SIM_S * self.spec.duration
+        size = max(1, round(task_s / guess))
+        size = max(1, min(size, math.ceil(len(pending) / (4 * max(workers, 1)))))
+        return [list(pending[i : i + size]) for i in range(0, len(pending), size)]
+
+    def run(
+        self,
+        out: str | Path,
+        client: Client | None = None,
+        *,
+        scheduler: str | None = None,
+        workers: int | None = None,
+        dashboard: bool = True,
+        task_s: float = 3.0,
+        progress: bool = True,
+        log: Callable[[str], None] | None = print,
+        on_batch: Callable[[list[dict[str, Any]]], None] | None = None,
+    ) -> CampaignResult:
+        """Run the episodes not yet in `out`, write episodes.parquet, summary.json and .md.
+
+        Args:
+            out: the results folder (created; reused to resume).
+            client: an existing `dask.distributed.Client` to run on (left open).
+            scheduler: else the address of a running scheduler (`tcp://HOST:PORT`); default
+                `DASK_SCHEDULER_ADDRESS`, else an embedded `LocalCluster` on 127.0.0.1.
+            workers: the embedded cluster's worker processes (default: cores).
+            dashboard: serve the embedded cluster's dashboard on 127.0.0.1 (a free port; its
+                URL is logged), else only the scheduler's HTTP health routes (same address).
+            task_s: the target wall time of one task [s].
+            progress: show a progress bar (episodes/s, ETA).
+            log: where messages go (None: nowhere).
+            on_batch: called with the rows of each finished batch, after they are on disk.
+
+        Returns:
+            The episodes of the spec, their summary and this call's counts and timing.
+
+        Raises:
+            ConfigurationError: `workers` < 1, or a folder that cannot be written.
+            KeyboardInterrupt: after writing what finished (rerun to resume).
+        """
+        say = log or (lambda _m: None)
+        if workers is not None and workers < 1:
+            raise ConfigurationError(f"workers must be >= 1, got {workers}")
+        start = time.perf_counter()
+        folder = Path(out)
+        parts = folder / _PARTS
+        try:
+            parts.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise ConfigurationError(f"cannot create the results folder {folder}: {exc}") from None
+        done = _read_rows(folder)
+        have = set(done["key"]) if len(done) else set()
+        pending = [ep for ep in self.episodes if ep.key not in have]
+        skipped = len(self.episodes) - len(pending)
+        if skipped:
+            say(f"{skipped} of {len(self.episodes)} episodes already in {folder}: skipped")
+        ran_rows: list[dict[str, Any]] = []
+        n_workers = 0
+        if pending:
+            from distributed import as_completed
+
+            own: list[Any] = []
+            futures: list[Any] = []
+            try:
+                client = client or _client(scheduler, workers, dashboard, say, own)
+                n_workers = _threads(client)
+                batches = self.batches(pending, n_workers, task_s)
+                say(
+                    f"{len(pending)} episodes in {len(batches)} tasks on {n_workers} workers "
+                    f"({_address(client)})"
+                )
+                futures = [
+                    client.submit(run_batch, b, key=f"smc-pin-episodes-{b[0].key}-{len(b)}")
+                    for b in batches
+                ]
+                by_key = {f.key: b for f, b in zip(futures, batches, strict=True)}
+                with _Bar(len(pending), self.spec.name, progress) as bar:
+                    for future in as_completed(futures):  # type: ignore[no-untyped-call]
+                        rows = _rows_of(future, by_key[future.key])
+                        _write_part(parts, rows)
+                        ran_rows += rows
+                        bar.update(len(rows))
+                        if on_batch is not None:
+                            on_batch(rows)
+            except BaseException:
+                if futures and client is not None:
+                    client.cancel(futures)  # type: ignore[no-untyped-call]  # stop queued work
+                raise
+            finally:
+                for thing in reversed(own):
+                    thing.close()
+                episodes = self._consolidate(folder)
+        else:
+            episodes = self._consolidate(folder)
+        wall = time.perf_counter() - start
+        summary = summarize(episodes)
+        episode_s = float(sum(r["wall_s"] for r in ran_rows))
+        info = {
+            "name": self.spec.name,
+            "version": __version__,
+            "spec": dataclasses.asdict(self.spec),
+            "episodes": len(episodes),
+            "duration": self.spec.duration,
+            "last_run": {
+                "ran": len(ran_rows),
+                "skipped": skipped,
+                "workers": n_workers,
+                "wall_s": wall,
+                "episode_s": episode_s,
+            },
+        }
+        write_summary(folder, self.spec.name, summary, info)
+        say(f"wrote {folder / 'episodes.parquet'}, summary.json and summary.md")
+        return CampaignResult(
+            folder, episodes, summary, len(ran_rows), skipped, wall, episode_s, n_workers
+        )
+
+    def _consolidate(self, folder: Path) -> pd.DataFrame:
+        """Merge the parts into episodes.parquet: this spec's episodes, in spec order."""
+        import pandas as pd
+
+        rows = _read_rows(folder)
+        order = {ep.key: i for i, ep in enumerate(self.episodes)}
+        if len(rows):
+            rows = rows[rows["key"].isin(order)].drop_duplicates("key")
+            rows = rows.iloc[rows["key"].map(order).argsort()].reset_index(drop=True)
+        else:
+            rows = pd.DataFrame(columns=list(EPISODE_COLUMNS))
+        tmp = folder / "episodes.parquet.tmp"
+        rows.to_parquet(tmp, index=False)
+        os.replace(tmp, folder / "episodes.parquet")
+        for part in (folder / _PARTS).glob("*.parquet"):
+            part.unlink()
+        return rows
+
+
+def _client(
+    scheduler: str | None,
+    workers: int | None,
+    dashboard: bool,
+    say: Callable[[str], None],
+    own: list[Any],
+) -> Client:
+    """A client of `scheduler`, of DASK_SCHEDULER_ADDRESS, or of a new loopback LocalCluster."""
+    from distributed import Client, LocalCluster
+
+    address = scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS")
+    if address:
+        client = Client(address)  # type: ignore[no-untyped-call]
+        own.append(client)
+        return client
+    cluster = LocalCluster(  # type: ignore[no-untyped-call]
+        n_workers=workers or os.cpu_count() or 1,
+        threads_per_worker=1,
+        processes=True,
+        host="127.0.0.1",
+        # dashboard_address=None would serve on port 8787: the scheduler always runs an HTTP
+        # server (health routes); keep it on loopback, on a free port, dashboard or not
+        dashboard_address="127.0.0.1:0",
+        scheduler_kwargs={"dashboard": dashboard},
+        silence_logs=logging.ERROR,
+    )
+    own.append(cluster)
+    client = Client(cluster)  # type: ignore[no-untyped-call]
+    own.append(client)
+    if dashboard:
+        say(f"dashboard: {cluster.dashboard_link}")
+    return client
+
+
+def _address(client: Client) -> str:
+    return str(client.scheduler_info().get("address", "?"))
+
+
+def _threads(client: Client) -> int:
+    info = client.scheduler_info()
+    return int(sum(w.get("nthreads", 1) for w in info.get("workers", {}).values())) or 1
+
+
+def _rows_of(future: Any, batch: list[Episode]) -> list[dict[str, Any]]:
+    """The rows of a finished task; a task that failed as a whole fails each of its episodes."""
+    try:
+        return list(future.result())
+    except Exception as exc:
+        from smc_pin.campaign.episode import failed_row
+
+        message = f"task failed: {type(exc).__name__}: {str(exc).splitlines()[0][:200]}"
+        return [failed_row(ep, message) for ep in batch]
+
+
+def _write_part(parts: Path, rows: list[dict[str, Any]]) -> None:
+    import pandas as pd
+
+    name = f"{rows[0]['key']}-{len(rows)}"
+    tmp = parts / f"{name}.tmp"
+    pd.DataFrame(rows, columns=list(EPISODE_COLUMNS)).to_parquet(tmp, index=False)
+    os.replace(tmp, parts / f"{name}.parquet")
+
+
+def _read_rows(folder: Path) -> pd.DataFrame:
+    """episodes.parquet and every part beside it, concatenated (possibly with repeats)."""
+    import pandas as pd
+
+    files = [folder / "episodes.parquet"] if (folder / "episodes.parquet").exists() else []
+    files += sorted((folder / _PARTS).glob("*.parquet"))
+    frames = [pd.read_parquet(f) for f in files]
+    frames = [f for f in frames if len(f)]
+    if not frames:
+        return pd.DataFrame(columns=list(EPISODE_COLUMNS))
+    return pd.concat(frames, ignore_index=True)
+
+
+class _Bar:
+    """A tqdm bar in episodes (rate and ETA), or nothing."""
+
+    def __init__(self, total: int, name: str, enabled: bool) -> None:
+        from tqdm import tqdm
+
+        self._tqdm = tqdm(total=total, desc=name, unit="episode", disable=not enabled)
+
+    def __enter__(self) -> Any:
+        return self._tqdm
+
+    def __exit__(self, *exc: object) -> None:
+        self._tqdm.close()

@@ -1,0 +1,415 @@
+"""Robustness campaigns on Dask: specs, determinism, resume, a real cluster, faults, loopback."""
+
+from __future__ import annotations
+
+import ipaddress
+import json
+import math
+import os
+import signal
+import socket
+import subprocess
+import sys
+import warnings
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from smc_pin import SmcPinError
+from smc_pin.campaign import Campaign, CampaignSpec, episodes_of, run_episode
+from smc_pin.cli.main import main
+from smc_pin.errors import SimulationError
+
+distributed = pytest.importorskip("distributed")
+
+
+def tiny(episodes: int = 3, **camp: Any) -> dict[str, Any]:
+    """A spec of 0.2 s ur5 episodes on the Pinocchio plant (about 0.1 s of work each)."""
+    base: dict[str, Any] = {
+        "name": "tiny",
+        "episodes": episodes,
+        "duration": 0.2,
+        "robots": ["ur5"],
+        "controllers": ["smc", "computed_torque"],
+        "plants": ["pinocchio"],
+        "sensing": ["exact"],
+        "seed": 7,
+    }
+    base.update(camp)
+    pert = {"payload_kg": [0.0, 3.0], "delay_periods": [0, 2], "initial_error_rad": [0.0, 0.1]}
+    return {"campaign": base, "perturbations": pert}
+
+
+def write_toml(path: Path, spec: dict[str, Any]) -> Path:
+    def value(v: Any) -> str:
+        return json.dumps(v)
+
+    lines = []
+    for table, entries in spec.items():
+        lines.append(f"[{table}]")
+        lines += [f"{k} = {value(v)}" for k, v in entries.items()]
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return path
+
+
+@pytest.fixture(scope="module")
+def local_client() -> Iterator[Any]:
+    """An in-process LocalCluster (threads), two workers of one thread, on loopback."""
+    cluster = distributed.LocalCluster(
+        n_workers=2,
+        threads_per_worker=1,
+        processes=False,
+        protocol="tcp://",
+        host="127.0.0.1",
+        dashboard_address="127.0.0.1:0",
+    )
+    client = distributed.Client(cluster)
+    yield client
+    client.close()
+    cluster.close()
+
+
+def comparable(df: pd.DataFrame) -> pd.DataFrame:
+    return df.drop(columns=["wall_s"]).reset_index(drop=True)
+
+
+# --- specs ------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("change", "words"),
+    [
+        (lambda s: s["campaign"].update(episdoes=3), ["'episdoes'", "valid:", "episodes"]),
+        (lambda s: s["perturbations"].update(payload=[0, 1]), ["'payload'", "payload_kg"]),
+        (lambda s: s.update(extra={}), ["'extra'", "campaign, perturbations"]),
+        (lambda s: s["perturbations"].update(viscous=[1.0, 0.5]), ["viscous", "lo > hi"]),
+        (lambda s: s["perturbations"].update(payload_kg=[-1.0, 2.0]), ["payload_kg", "negative"]),
+        (lambda s: s["perturbations"].update(mass_scale=[0.0, 1.2]), ["mass_scale", "> 0"]),
+        (lambda s: s["perturbations"].update(delay_periods=[0, 1.5]), ["delay_periods"]),
+        (
+            lambda s: s["campaign"].update(controllers=["smc", "pid"]),
+            ["controllers", "classic_smc"],
+        ),
+        (lambda s: s["campaign"].update(robots=["no_such_arm"]), ["robots", "no_such_arm", "ur5"]),
+        (lambda s: s["campaign"].update(plants=["gazebo"]), ["plants", "mujoco"]),
+        (lambda s: s["campaign"].update(episodes=0), ["episodes", "> 0"]),
+        (lambda s: s["campaign"].update(episodes=-3), ["episodes", "> 0"]),
+        (lambda s: s["campaign"].update(duration=-1.0), ["duration", "> 0"]),
+        (
+            lambda s: s["campaign"].update(space="cartesian", controllers=["adaptive"]),
+            ["adaptive", "cartesian", "computed_torque"],
+        ),
+    ],
+)
+def test_bad_spec_is_rejected_before_any_work(
+    tmp_path: Path, change: Any, words: list[str]
+) -> None:
+    spec = tiny()
+    change(spec)
+    with pytest.raises(SmcPinError) as err:
+        CampaignSpec.from_dict(spec)
+    for word in words:
+        assert word in str(err.value)
+    out = tmp_path / "never"
+    code = main(["campaign", str(write_toml(tmp_path / "bad.toml", spec)), "--out", str(out)])
+    assert code == 2
+    assert not out.exists()  # nothing was started
+
+
+def test_example_specs_are_valid() -> None:
+    folder = Path(__file__).resolve().parents[1] / "campaigns"
+    specs = sorted(folder.glob("*.toml"))
+    assert len(specs) >= 3
+    for path in specs:
+        spec = CampaignSpec.from_toml(path)
+        assert spec.n_episodes == spec.episodes * len(spec.combinations)
+    big = CampaignSpec.from_toml(folder / "panda-1000.toml")
+    assert big.n_episodes >= 1000
+    assert set(big.controllers) == {"smc", "classic_smc", "adaptive", "computed_torque"}
+
+
+def test_episodes_are_determined_by_spec_and_index() -> None:
+    spec = CampaignSpec.from_dict(tiny(episodes=20))
+    a, b = episodes_of(spec), episodes_of(CampaignSpec.from_dict(tiny(episodes=20)))
+    assert a == b and [e.key for e in a] == [e.key for e in b]
+    assert len({e.key for e in a}) == len(a) == 40
+    # every combination meets the same draws (common random numbers), within the ranges
+    smc = [e for e in a if e.controller == "smc"]
+    ct = [e for e in a if e.controller == "computed_torque"]
+    assert [e.payload_kg for e in smc] == [e.payload_kg for e in ct]
+    payloads = np.array([e.payload_kg for e in smc])
+    assert np.all((payloads >= 0) & (payloads <= 3)) and np.ptp(payloads) > 1
+    assert {e.delay_periods for e in smc} == {0, 1, 2}
+    # draw i does not depend on how many draws there are; another seed draws otherwise
+    fewer = episodes_of(CampaignSpec.from_dict(tiny(episodes=5)))
+    assert [e.key for e in fewer if e.controller == "smc"] == [e.key for e in smc[:5]]
+    other = episodes_of(CampaignSpec.from_dict(tiny(episodes=20, seed=8)))
+    assert other[0].payload_kg != a[0].payload_kg
+
+
+# --- runs -------------------------------------------------------------------------------------
+
+
+def test_episode_matches_a_direct_simulation() -> None:
+    """One campaign row against the same run built from the public API by hand."""
+    import pinocchio as pin
+
+    from smc_pin import JointSMC, SinusoidTrajectory, SlotineLiRegressor, load_robot, simulate
+    from smc_pin.sensing import SensorModel
+    from smc_pin.simulation import tracking_metrics
+    from smc_pin.simulation.tracking import payload_past_last_joint
+
+    spec = CampaignSpec.from_dict(tiny(episodes=2, controllers=["smc"]))
+    ep = episodes_of(spec)[1]
+    row = run_episode(ep)
+    assert row["status"] == "ok"
+    robot = load_robot("ur5", load_geometry=False)
+    q_ref = robot.home()
+    sensor = SensorModel(delay_periods=ep.delay_periods)
+    ctrl = JointSMC.auto(SlotineLiRegressor(robot, "base"), 1e-3, q_ref=q_ref, sensor=sensor)
+    q0 = pin.integrate(robot.model, q_ref, np.full(robot.nv, ep.initial_error_rad))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        result = simulate(
+            payload_past_last_joint(robot, ep.payload_kg),
+            ctrl,
+            SinusoidTrajectory(q_ref, 0.4, 0.25, model=robot.model),
+            0.2,
+            q0=q0,
+            sensor=sensor,
+            progress=False,
+        )
+    m = tracking_metrics(result, 0.1)
+    assert math.isclose(row["rms"], math.degrees(float(np.max(m.rms_error))), rel_tol=1e-12)
+    assert math.isclose(row["peak_torque"], float(np.max(m.max_abs_torque)), rel_tol=1e-12)
+
+
+def test_local_campaign_streams_records_failures_and_is_deterministic(
+    tmp_path: Path, local_client: Any, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import smc_pin.simulation as simulation  # run_episode imports simulate from here
+
+    campaign = Campaign(CampaignSpec.from_dict(tiny(episodes=3)))
+    original, bad_seed = simulation.simulate, campaign.episodes[1].seed
+
+    def diverge_on_draw_1(*args: Any, **kwargs: Any) -> Any:
+        if kwargs["seed"] == bad_seed:
+            raise SimulationError("simulation diverged at t = 0.1 s (test)")
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(simulation, "simulate", diverge_on_draw_1)
+    batches: list[int] = []
+    a = campaign.run(
+        tmp_path / "a",
+        local_client,
+        progress=False,
+        log=None,
+        on_batch=lambda r: batches.append(len(r)),
+    )
+    assert sum(batches) == 6 and len(batches) > 1  # streamed, batch by batch
+    rows = pd.read_parquet(tmp_path / "a" / "episodes.parquet")
+    assert len(rows) == 6 and list(rows["key"]) == [e.key for e in campaign.episodes]
+    assert list(rows["status"]) == ["ok", "diverged", "ok", "ok", "diverged", "ok"]
+    assert rows["message"][1].startswith("simulation diverged")
+    assert np.isnan(rows["rms"][1]) and np.all(np.isfinite(rows["rms"][rows["status"] == "ok"]))
+    summary = json.loads((tmp_path / "a" / "summary.json").read_text())
+    for combo in summary["combinations"]:
+        group = rows[rows["controller"] == combo["controller"]]
+        ok = group[group["status"] == "ok"]
+        assert combo["episodes"] == 3 and combo["diverged"] == 1
+        assert combo["success_rate"] == pytest.approx(np.sum(ok["rms"] <= 0.5) / 3)
+        assert combo["rms_max"] == pytest.approx(ok["rms"].max())
+    assert (
+        "| ur5 | joint | pinocchio | exact | smc | 3 |"
+        in (tmp_path / "a" / "summary.md").read_text()
+    )
+    # the same spec again, into another folder: identical rows
+    b = campaign.run(tmp_path / "b", local_client, progress=False, log=None)
+    assert a.ran == b.ran == 6
+    pd.testing.assert_frame_equal(comparable(a.episodes), comparable(b.episodes))
+
+
+def test_interrupted_run_resumes_with_only_the_missing_episodes(
+    tmp_path: Path, local_client: Any
+) -> None:
+    campaign = Campaign(CampaignSpec.from_dict(tiny(episodes=6)))
+
+    def interrupt(rows: list[dict[str, Any]]) -> None:
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        campaign.run(tmp_path, local_client, progress=False, log=None, on_batch=interrupt)
+    first = pd.read_parquet(tmp_path / "episodes.parquet")  # written on the way out
+    assert 0 < len(first) < 12
+    said: list[str] = []
+    result = campaign.run(tmp_path, local_client, progress=False, log=said.append)
+    assert result.skipped == len(first) and result.ran == 12 - len(first)
+    assert any(f"{len(first)} of 12 episodes already" in s for s in said)
+    rows = result.episodes
+    assert len(rows) == 12 and rows["key"].is_unique
+    kept = rows.set_index("key").loc[first["key"]]
+    assert np.array_equal(kept["wall_s"].to_numpy(), first["wall_s"].to_numpy())  # not rerun
+    again = campaign.run(tmp_path, local_client, progress=False, log=None)
+    assert again.ran == 0 and again.skipped == 12
+
+
+def _listening(pids: set[int]) -> list[tuple[int, str, int]]:
+    import psutil
+
+    out = []
+    for pid in pids:
+        try:
+            conns = psutil.Process(pid).net_connections(kind="inet")
+        except (psutil.NoSuchProcess, psutil.AccessDenied):
+            continue
+        out += [(pid, c.laddr.ip, c.laddr.port) for c in conns if c.status == psutil.CONN_LISTEN]
+    return out
+
+
+def test_local_cluster_listens_on_loopback_only(tmp_path: Path) -> None:
+    import psutil
+
+    me = psutil.Process()
+    seen: list[tuple[int, str, int]] = []
+    said: list[str] = []
+
+    def inspect(rows: list[dict[str, Any]]) -> None:
+        pids = {me.pid} | {p.pid for p in me.children(recursive=True)}
+        seen.extend(_listening(pids))
+
+    campaign = Campaign(CampaignSpec.from_dict(tiny(episodes=2)))
+    result = campaign.run(tmp_path, workers=2, progress=False, log=said.append, on_batch=inspect)
+    assert result.ran == 4 and result.workers == 2
+    assert len(seen) >= 4  # scheduler, dashboard, two workers (and their nannies)
+    outside = [
+        s for s in seen if ipaddress.ip_address(s[1]) not in ipaddress.ip_network("127.0.0.0/8")
+    ]
+    assert not outside, outside
+    url = next(s for s in said if s.startswith("dashboard: "))
+    assert url.startswith("dashboard: http://127.0.0.1:")
+    assert int(url.split(":")[-1].split("/")[0]) in {port for _, _, port in seen}
+
+
+# --- a real cluster: `dask scheduler` and two `dask worker` processes on 127.0.0.1 ----------
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+class DaskCluster:
+    def __init__(self, tmp: Path) -> None:
+        self.port = _free_port()
+        self.address = f"tcp://127.0.0.1:{self.port}"
+        dask = [sys.executable, "-m", "dask"]
+        log = open(tmp / "dask.log", "w")
+        self.log = log
+        self.scheduler = subprocess.Popen(
+            [*dask, "scheduler", "--host", "127.0.0.1", "--port", str(self.port), "--no-dashboard"],
+            stdout=log,
+            stderr=log,
+        )
+        self.workers = [
+            subprocess.Popen(
+                [*dask, "worker", self.address, "--nworkers", "1", "--nthreads", "1",
+                 "--host", "127.0.0.1", "--no-dashboard", "--no-nanny"],
+                stdout=log, stderr=log,
+            )
+            for _ in range(2)
+        ]  # fmt: skip
+
+    @property
+    def procs(self) -> list[subprocess.Popen[bytes]]:
+        return [self.scheduler, *self.workers]
+
+    def wait(self, n: int) -> None:
+        with distributed.Client(self.address, timeout=60) as client:
+            client.wait_for_workers(n, timeout=90)
+
+    def stop(self) -> None:
+        for proc in reversed(self.procs):
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGINT)
+        for proc in self.procs:
+            try:
+                proc.wait(timeout=15)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait(timeout=15)
+        self.log.close()
+
+
+@pytest.fixture
+def dask_cluster(tmp_path: Path) -> Iterator[DaskCluster]:
+    cluster = DaskCluster(tmp_path)
+    try:
+        cluster.wait(2)
+        yield cluster
+    finally:
+        cluster.stop()
+    for proc in cluster.procs:
+        assert proc.poll() is not None
+        assert not _alive(proc.pid)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    return True
+
+
+def test_cli_runs_against_a_started_scheduler(
+    tmp_path: Path, dask_cluster: DaskCluster, capsys: pytest.CaptureFixture[str]
+) -> None:
+    spec = write_toml(tmp_path / "spec.toml", tiny(episodes=3))
+    out = tmp_path / "out"
+    code = main(
+        ["campaign", str(spec), "--out", str(out), "--scheduler", dask_cluster.address, "--quiet"]
+    )
+    assert code == 0
+    printed = capsys.readouterr().out
+    assert dask_cluster.address in printed and "ran 6 episodes, skipped 0" in printed
+    rows = pd.read_parquet(out / "episodes.parquet")
+    assert len(rows) == 6 and set(rows["status"]) == {"ok"}
+    assert (out / "summary.md").exists() and (out / "rms_vs_payload.png").exists()
+    # the same campaign on the in-process path gives the same rows (the cluster changes nothing)
+    local = Campaign(CampaignSpec.from_toml(spec)).episodes
+    again = pd.DataFrame([run_episode(ep) for ep in local])
+    pd.testing.assert_frame_equal(comparable(rows), comparable(again), check_dtype=False)
+    code = main(
+        ["campaign", str(spec), "--out", str(out), "--scheduler", dask_cluster.address, "--quiet"]
+    )
+    assert "ran 0 episodes, skipped 6" in capsys.readouterr().out
+
+
+def test_a_killed_worker_loses_no_episode(tmp_path: Path, dask_cluster: DaskCluster) -> None:
+    campaign = Campaign(CampaignSpec.from_dict(tiny(episodes=8)))
+    victim = dask_cluster.workers[0]
+    killed_after: list[int] = []
+    done: list[int] = []
+
+    def kill_once(rows: list[dict[str, Any]]) -> None:
+        done.append(len(rows))
+        if not killed_after:
+            victim.send_signal(signal.SIGKILL)
+            victim.wait(timeout=15)
+            killed_after.append(sum(done))
+
+    with distributed.Client(dask_cluster.address) as client:
+        result = campaign.run(
+            tmp_path, client, progress=False, log=None, on_batch=kill_once, task_s=0.3
+        )
+        assert len(client.scheduler_info()["workers"]) == 1
+    assert killed_after and killed_after[0] < 16  # killed in the middle
+    rows = result.episodes
+    assert len(rows) == 16 and rows["key"].is_unique
+    assert sorted(rows["key"]) == sorted(e.key for e in campaign.episodes)
+    assert set(rows["status"]) == {"ok"}
