@@ -158,8 +158,10 @@ def _paper_controllers(robot: Robot) -> dict[str, Controller]:
     }
 
 
-def _arm_controllers(robot: Robot, q_home: np.ndarray, cartesian: bool) -> dict[str, Controller]:
-    reg = SlotineLiRegressor(robot, "base")
+def _arm_controllers(
+    robot: Robot, q_home: np.ndarray, cartesian: bool, reg: SlotineLiRegressor | None = None
+) -> dict[str, Controller]:
+    reg = SlotineLiRegressor(robot, "base") if reg is None else reg  # campaigns reuse theirs
     alpha0 = reg.parameters()
     worst = reg.parameters(payload_past_last_joint(robot, ARM_CLASSIC_SIZED_KG))
     eta = 1.5 * np.abs(worst - alpha0)

@@ -14,6 +14,7 @@ import functools
 import hashlib
 import json
 import math
+import threading
 import time
 from dataclasses import asdict, dataclass, replace
 from typing import Any
@@ -144,6 +145,18 @@ def _nominal(robot: str) -> Any:
     return load_robot(robot, load_geometry=False)
 
 
+@functools.lru_cache(maxsize=16)
+def _regressor(robot: str, thread: int) -> Any:
+    """The nominal robot's base-basis regressor, per worker thread (its buffers are not shared).
+
+    Finding the base parameters costs about a second on a 7-joint arm, more than a 1 s
+    episode; the result depends on the kinematics only (seeded), so a cached one is the same.
+    """
+    from smc_pin.regressor import SlotineLiRegressor
+
+    return SlotineLiRegressor(_nominal(robot), "base")
+
+
 def _plant_robot(ep: Episode, robot: Any) -> Any:
     from smc_pin.simulation.tracking import payload_past_last_joint
 
@@ -162,12 +175,11 @@ def _controller(ep: Episode, robot: Any, q_ref: np.ndarray, sensor: Any) -> tupl
     from smc_pin.controllers import CartesianSMC, JointSMC
     from smc_pin.controllers.gains import observer_bandwidth
     from smc_pin.controllers.state_observer import StateObserver
-    from smc_pin.regressor import SlotineLiRegressor
 
     dt = ep.control_dt
     cartesian = ep.space == "cartesian"
+    reg = _regressor(ep.robot, threading.get_ident())
     if ep.controller == "smc":
-        reg = SlotineLiRegressor(robot, "base")
         if cartesian:
             frame = robot.end_effector_frame
             return CartesianSMC.auto(reg, frame, "pose", dt, q_ref=q_ref, sensor=sensor), None
@@ -178,7 +190,7 @@ def _controller(ep: Episode, robot: Any, q_ref: np.ndarray, sensor: Any) -> tupl
         else StateObserver(robot, dt, observer_bandwidth(dt), sensor.delay_periods)
     )
     name = CONTROLLERS[ep.controller][SPACES.index(ep.space)]
-    return _arm_controllers(robot, q_ref, cartesian)[str(name)], shared
+    return _arm_controllers(robot, q_ref, cartesian, reg)[str(name)], shared
 
 
 def run_episode(ep: Episode) -> dict[str, Any]:
