@@ -7,9 +7,6 @@ import json
 import math
 import os
 import signal
-import socket
-import subprocess
-import sys
 import warnings
 from collections.abc import Iterator
 from pathlib import Path
@@ -21,6 +18,7 @@ import pytest
 
 from smc_pin import SmcPinError
 from smc_pin.campaign import Campaign, CampaignSpec, episodes_of, run_episode
+from smc_pin.campaign.bench import LoopbackCluster
 from smc_pin.cli.main import main
 from smc_pin.errors import SimulationError
 
@@ -297,63 +295,16 @@ def test_local_cluster_listens_on_loopback_only(tmp_path: Path) -> None:
 # --- a real cluster: `dask scheduler` and two `dask worker` processes on 127.0.0.1 ----------
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-class DaskCluster:
-    def __init__(self, tmp: Path) -> None:
-        self.port = _free_port()
-        self.address = f"tcp://127.0.0.1:{self.port}"
-        dask = [sys.executable, "-m", "dask"]
-        log = open(tmp / "dask.log", "w")
-        self.log = log
-        self.scheduler = subprocess.Popen(
-            [*dask, "scheduler", "--host", "127.0.0.1", "--port", str(self.port), "--no-dashboard"],
-            stdout=log,
-            stderr=log,
-        )
-        self.workers = [
-            subprocess.Popen(
-                [*dask, "worker", self.address, "--nworkers", "1", "--nthreads", "1",
-                 "--host", "127.0.0.1", "--no-dashboard", "--no-nanny"],
-                stdout=log, stderr=log,
-            )
-            for _ in range(2)
-        ]  # fmt: skip
-
-    @property
-    def procs(self) -> list[subprocess.Popen[bytes]]:
-        return [self.scheduler, *self.workers]
-
-    def wait(self, n: int) -> None:
-        with distributed.Client(self.address, timeout=60) as client:
-            client.wait_for_workers(n, timeout=90)
-
-    def stop(self) -> None:
-        for proc in reversed(self.procs):
-            if proc.poll() is None:
-                proc.send_signal(signal.SIGINT)
-        for proc in self.procs:
-            try:
-                proc.wait(timeout=15)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait(timeout=15)
-        self.log.close()
-
-
 @pytest.fixture
-def dask_cluster(tmp_path: Path) -> Iterator[DaskCluster]:
-    cluster = DaskCluster(tmp_path)
+def dask_cluster() -> Iterator[LoopbackCluster]:
+    cluster = LoopbackCluster(2)
     try:
-        cluster.wait(2)
+        with distributed.Client(cluster.address, timeout=60) as client:
+            client.wait_for_workers(2, timeout=90)
         yield cluster
     finally:
         cluster.stop()
-    for proc in cluster.procs:
+    for proc in [cluster.scheduler, *cluster.workers]:
         assert proc.poll() is not None
         assert not _alive(proc.pid)
 
@@ -367,7 +318,7 @@ def _alive(pid: int) -> bool:
 
 
 def test_cli_runs_against_a_started_scheduler(
-    tmp_path: Path, dask_cluster: DaskCluster, capsys: pytest.CaptureFixture[str]
+    tmp_path: Path, dask_cluster: LoopbackCluster, capsys: pytest.CaptureFixture[str]
 ) -> None:
     spec = write_toml(tmp_path / "spec.toml", tiny(episodes=3))
     out = tmp_path / "out"
@@ -390,7 +341,7 @@ def test_cli_runs_against_a_started_scheduler(
     assert "ran 0 episodes, skipped 6" in capsys.readouterr().out
 
 
-def test_a_killed_worker_loses_no_episode(tmp_path: Path, dask_cluster: DaskCluster) -> None:
+def test_a_killed_worker_loses_no_episode(tmp_path: Path, dask_cluster: LoopbackCluster) -> None:
     campaign = Campaign(CampaignSpec.from_dict(tiny(episodes=8)))
     victim = dask_cluster.workers[0]
     killed_after: list[int] = []
