@@ -33,23 +33,59 @@ from smc_pin.campaign.spec import CampaignSpec
 __all__ = ["LoopbackCluster", "fault", "main", "scaling"]
 
 
+def _warm() -> bool:
+    """Import what an episode needs (run on each worker of a started cluster)."""
+    import smc_pin.campaign.episode  # noqa: F401
+
+    return True
+
+
 def scaling(spec: CampaignSpec, workers: Sequence[int] = (1, 2)) -> list[dict[str, Any]]:
-    """Run `spec` on an embedded cluster of each size in `workers`, each into a fresh folder."""
+    """Run `spec` on clusters of each size in `workers`, each run into a fresh folder.
+
+    Two ways per size: `embedded`, the default of `Campaign.run` (the wall time includes
+    starting the LocalCluster); `started`, on a LocalCluster started beforehand whose workers
+    imported smc_pin (the robot, its regressor and the compiled kernels are still loaded by
+    each worker's first episode, inside the timed run).
+    """
+    import logging
+
+    from distributed import Client, LocalCluster
+
     rows = []
     for n in workers:
-        with tempfile.TemporaryDirectory() as out:
-            result = Campaign(spec).run(out, workers=n, dashboard=False, progress=False, log=None)
-        rows.append(
-            {
-                "workers": n,
-                "episodes": result.ran,
-                "wall_s": result.wall_s,
-                "episodes_per_s": result.ran / result.wall_s,
-                "episode_s": result.episode_s,
-                "overhead": result.overhead,
-                "failed": int((result.episodes["status"] != "ok").sum()),
-            }
-        )
+        for mode in ("embedded", "started"):
+            with tempfile.TemporaryDirectory() as out:
+                if mode == "embedded":
+                    result = Campaign(spec).run(
+                        out, workers=n, dashboard=False, progress=False, log=None
+                    )
+                else:
+                    with (
+                        LocalCluster(  # type: ignore[no-untyped-call]
+                            n_workers=n,
+                            threads_per_worker=1,
+                            host="127.0.0.1",
+                            dashboard_address="127.0.0.1:0",
+                            scheduler_kwargs={"dashboard": False},
+                            silence_logs=logging.ERROR,
+                        ) as cluster,
+                        Client(cluster) as client,  # type: ignore[no-untyped-call]
+                    ):
+                        client.run(_warm)
+                        result = Campaign(spec).run(out, client, progress=False, log=None)
+            rows.append(
+                {
+                    "mode": mode,
+                    "workers": n,
+                    "episodes": result.ran,
+                    "wall_s": result.wall_s,
+                    "episodes_per_s": result.ran / result.wall_s,
+                    "episode_s": result.episode_s,
+                    "overhead": result.overhead,
+                    "not_ok": int((result.episodes["status"] != "ok").sum()),
+                }
+            )
     return rows
 
 
@@ -156,7 +192,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     spec = CampaignSpec.from_toml(args[1] if len(args) > 1 else root / "campaigns/scaling.toml")
     report: dict[str, Any] = {"machine": machine_description(), "started": time.time()}
     report["scaling"] = rows = scaling(spec)
-    report["speedup_2_over_1"] = rows[1]["episodes_per_s"] / rows[0]["episodes_per_s"]
+    rate = {(r["mode"], r["workers"]): r["episodes_per_s"] for r in rows}
+    report["speedup_2_over_1"] = {
+        mode: rate[mode, 2] / rate[mode, 1] for mode in ("embedded", "started")
+    }
+    print(json.dumps(report["speedup_2_over_1"]))
     print(json.dumps(rows, indent=1))
     report["fault"] = fault(spec)
     print(json.dumps(report["fault"], indent=1))

@@ -34,8 +34,11 @@ if TYPE_CHECKING:
 __all__ = ["Campaign"]
 
 _PARTS = "parts"
-#: wall time of one episode per simulated second, a first guess to size the batches
-_WALL_PER_SIM_S = 1.5
+#: wall time of one episode per simulated second, a first guess to size the batches (panda
+#: on Pinocchio or MuJoCo at 1 kHz runs 3-5x faster than real time here)
+_WALL_PER_SIM_S = 0.5
+#: at least this many tasks per worker, so the last tasks leave little idle time
+_TASKS_PER_WORKER = 8
 
 
 class Campaign:
@@ -59,10 +62,10 @@ class Campaign:
     def batches(
         self, pending: Sequence[Episode], workers: int, task_s: float
     ) -> list[list[Episode]]:
-        """Pending episodes in tasks of about `task_s` seconds, at least 4 tasks per worker."""
+        """Pending episodes in tasks of about `task_s` seconds, at least 8 tasks per worker."""
         guess = _WALL_PER_SIM_S * self.spec.duration
         size = max(1, round(task_s / guess))
-        size = max(1, min(size, math.ceil(len(pending) / (4 * max(workers, 1)))))
+        size = max(1, min(size, math.ceil(len(pending) / (_TASKS_PER_WORKER * max(workers, 1)))))
         return [list(pending[i : i + size]) for i in range(0, len(pending), size)]
 
     def run(
@@ -73,7 +76,7 @@ class Campaign:
         scheduler: str | None = None,
         workers: int | None = None,
         dashboard: bool = True,
-        task_s: float = 3.0,
+        task_s: float = 2.0,
         progress: bool = True,
         log: Callable[[str], None] | None = print,
         on_batch: Callable[[list[dict[str, Any]]], None] | None = None,
@@ -226,7 +229,10 @@ def _client(
     client = Client(cluster)  # type: ignore[no-untyped-call]
     own.append(client)
     if dashboard:
-        say(f"dashboard: {cluster.dashboard_link}")
+        import importlib.util
+
+        pages = "" if importlib.util.find_spec("bokeh") else " (install bokeh>=3.1 for its pages)"
+        say(f"dashboard: {cluster.dashboard_link}{pages}")
     return client
 
 
