@@ -1,10 +1,11 @@
 """The campaign targets, measured: scaling, overhead, a killed worker, the cost of `simulate`.
 
-`python -m smc_pin.campaign.bench OUT.json [SPEC.toml]` runs, on this machine:
+`python -m smc_pin.campaign.bench OUT.json [SPEC.toml [ROUNDS]]` runs, on this machine:
 
 - scaling and overhead: the spec (default `campaigns/scaling.toml`, 100 episodes of 1 s) on an
-  embedded cluster of 1 and of 2 workers, each into a fresh folder; episodes/s, the wall time
-  and the wall time over (sum of episode times ÷ workers);
+  embedded and on a started cluster of 1 and of 2 workers, each into a fresh folder, in
+  `ROUNDS` (default 3) interleaved rounds; episodes/s, the wall time and the wall time over
+  (sum of episode times ÷ workers);
 - faults: the same spec on a `dask scheduler` and two `dask worker` processes started on
   127.0.0.1, one worker killed (SIGKILL) a third of the way through; every episode must
   appear exactly once;
@@ -27,6 +28,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from smc_pin.campaign.campaign import Campaign
 from smc_pin.campaign.spec import CampaignSpec
 
@@ -40,8 +43,13 @@ def _warm() -> bool:
     return True
 
 
-def scaling(spec: CampaignSpec, workers: Sequence[int] = (1, 2)) -> list[dict[str, Any]]:
+def scaling(
+    spec: CampaignSpec, workers: Sequence[int] = (1, 2), rounds: int = 1
+) -> list[dict[str, Any]]:
     """Run `spec` on clusters of each size in `workers`, each run into a fresh folder.
+
+    The sizes and ways alternate within each of `rounds` rounds, so that a change of load on
+    a shared machine hits them alike.
 
     Two ways per size: `embedded`, the default of `Campaign.run` (the wall time includes
     starting the LocalCluster); `started`, on a LocalCluster started beforehand whose workers
@@ -53,39 +61,42 @@ def scaling(spec: CampaignSpec, workers: Sequence[int] = (1, 2)) -> list[dict[st
     from distributed import Client, LocalCluster
 
     rows = []
-    for n in workers:
-        for mode in ("embedded", "started"):
-            with tempfile.TemporaryDirectory() as out:
-                if mode == "embedded":
-                    result = Campaign(spec).run(
-                        out, workers=n, dashboard=False, progress=False, log=None
-                    )
-                else:
-                    with (
-                        LocalCluster(  # type: ignore[no-untyped-call]
-                            n_workers=n,
-                            threads_per_worker=1,
-                            host="127.0.0.1",
-                            dashboard_address="127.0.0.1:0",
-                            scheduler_kwargs={"dashboard": False},
-                            silence_logs=logging.ERROR,
-                        ) as cluster,
-                        Client(cluster) as client,  # type: ignore[no-untyped-call]
-                    ):
-                        client.run(_warm)
-                        result = Campaign(spec).run(out, client, progress=False, log=None)
-            rows.append(
-                {
-                    "mode": mode,
-                    "workers": n,
-                    "episodes": result.ran,
-                    "wall_s": result.wall_s,
-                    "episodes_per_s": result.ran / result.wall_s,
-                    "episode_s": result.episode_s,
-                    "overhead": result.overhead,
-                    "not_ok": int((result.episodes["status"] != "ok").sum()),
-                }
-            )
+    for k, n, mode in (
+        (k, n, m) for k in range(rounds) for n in workers for m in ("embedded", "started")
+    ):
+        with tempfile.TemporaryDirectory() as out:
+            if mode == "embedded":
+                result = Campaign(spec).run(
+                    out, workers=n, dashboard=False, progress=False, log=None
+                )
+            else:
+                with (
+                    LocalCluster(  # type: ignore[no-untyped-call]
+                        n_workers=n,
+                        threads_per_worker=1,
+                        host="127.0.0.1",
+                        dashboard_address="127.0.0.1:0",
+                        scheduler_kwargs={"dashboard": False},
+                        silence_logs=logging.ERROR,
+                    ) as cluster,
+                    Client(cluster) as client,  # type: ignore[no-untyped-call]
+                ):
+                    client.run(_warm)
+                    result = Campaign(spec).run(out, client, progress=False, log=None)
+        rows.append(
+            {
+                "round": k,
+                "mode": mode,
+                "workers": n,
+                "episodes": result.ran,
+                "wall_s": result.wall_s,
+                "episodes_per_s": result.ran / result.wall_s,
+                "episode_s": result.episode_s,
+                "overhead": result.overhead,
+                "not_ok": int((result.episodes["status"] != "ok").sum()),
+            }
+        )
+        print(json.dumps(rows[-1]), flush=True)
     return rows
 
 
@@ -185,19 +196,27 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     args = list(sys.argv[1:] if argv is None else argv)
     if not args:
-        print("usage: python -m smc_pin.campaign.bench OUT.json [SPEC.toml]", file=sys.stderr)
+        usage = "usage: python -m smc_pin.campaign.bench OUT.json [SPEC.toml [ROUNDS]]"
+        print(usage, file=sys.stderr)
         return 2
     out = Path(args[0])
     root = Path(__file__).resolve().parents[2]
     spec = CampaignSpec.from_toml(args[1] if len(args) > 1 else root / "campaigns/scaling.toml")
     report: dict[str, Any] = {"machine": machine_description(), "started": time.time()}
-    report["scaling"] = rows = scaling(spec)
-    rate = {(r["mode"], r["workers"]): r["episodes_per_s"] for r in rows}
+    rounds = int(args[2]) if len(args) > 2 else 3
+    report["scaling"] = rows = scaling(spec, rounds=rounds)
+    rate = {
+        (mode, n): float(
+            np.median([r["episodes_per_s"] for r in rows if (r["mode"], r["workers"]) == (mode, n)])
+        )
+        for mode in ("embedded", "started")
+        for n in (1, 2)
+    }
+    report["median_episodes_per_s"] = {f"{m}/{n}": v for (m, n), v in rate.items()}
     report["speedup_2_over_1"] = {
         mode: rate[mode, 2] / rate[mode, 1] for mode in ("embedded", "started")
     }
     print(json.dumps(report["speedup_2_over_1"]))
-    print(json.dumps(rows, indent=1))
     report["fault"] = fault(spec)
     print(json.dumps(report["fault"], indent=1))
     report["simulate_overhead"] = [
