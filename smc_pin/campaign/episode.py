@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from smc_pin._version import __version__
-from smc_pin.campaign.spec import CONTROLLERS, SPACES, CampaignSpec
+from smc_pin.campaign.spec import CONTROLLERS, PERTURBATION_KEYS, SPACES, CampaignSpec
 from smc_pin.errors import SmcPinError
 
 __all__ = [
@@ -44,12 +44,7 @@ EPISODE_COLUMNS = (
     "plant",
     "sensing",
     "space",
-    "payload_kg",
-    "mass_scale",
-    "viscous",
-    "coulomb",
-    "delay_periods",
-    "initial_error_rad",
+    *PERTURBATION_KEYS,
     "seed",
     "duration",
     "control_dt",
@@ -107,7 +102,9 @@ def _draw(spec: CampaignSpec, i: int) -> dict[str, Any]:
     rng = np.random.default_rng((spec.seed, i))
     p = spec.perturbations
     out: dict[str, Any] = {}
-    for key in ("payload_kg", "mass_scale", "viscous", "coulomb", "initial_error_rad"):
+    for key in PERTURBATION_KEYS:
+        if key == "delay_periods":
+            continue
         lo, hi = getattr(p, key)
         out[key] = float(rng.uniform(lo, hi))
     lo_d, hi_d = p.delay_periods
