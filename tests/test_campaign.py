@@ -186,6 +186,17 @@ def test_episode_matches_a_direct_simulation() -> None:
     assert math.isclose(row["peak_torque"], float(np.max(m.max_abs_torque)), rel_tol=1e-12)
 
 
+def test_cartesian_episode_reports_millimetres() -> None:
+    spec = CampaignSpec.from_dict(
+        tiny(episodes=1, space="cartesian", controllers=["smc", "computed_torque"])
+    )
+    smc, ct = (run_episode(ep) for ep in episodes_of(spec))
+    for row in (smc, ct):
+        assert row["status"] == "ok" and row["unit"] == "mm"
+        assert 0 < row["rms"] <= row["max"] and row["peak_torque"] > 0
+    assert smc["controller"] == "smc" and smc["rms"] < 1.0  # the pose circle within 1 mm
+
+
 def test_local_campaign_streams_records_failures_and_is_deterministic(
     tmp_path: Path, local_client: Any, monkeypatch: pytest.MonkeyPatch
 ) -> None:
