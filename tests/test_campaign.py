@@ -329,7 +329,10 @@ def _alive(pid: int) -> bool:
 
 
 def test_cli_runs_against_a_started_scheduler(
-    tmp_path: Path, dask_cluster: LoopbackCluster, capsys: pytest.CaptureFixture[str]
+    tmp_path: Path,
+    dask_cluster: LoopbackCluster,
+    capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
 ) -> None:
     spec = write_toml(tmp_path / "spec.toml", tiny(episodes=3))
     out = tmp_path / "out"
@@ -346,10 +349,13 @@ def test_cli_runs_against_a_started_scheduler(
     local = Campaign(CampaignSpec.from_toml(spec)).episodes
     again = pd.DataFrame([run_episode(ep) for ep in local])
     pd.testing.assert_frame_equal(comparable(rows), comparable(again), check_dtype=False)
-    code = main(
-        ["campaign", str(spec), "--out", str(out), "--scheduler", dask_cluster.address, "--quiet"]
-    )
-    assert "ran 0 episodes, skipped 6" in capsys.readouterr().out
+    # one more draw, through DASK_SCHEDULER_ADDRESS: only the two new episodes run there
+    monkeypatch.setenv("DASK_SCHEDULER_ADDRESS", dask_cluster.address)
+    bigger = write_toml(tmp_path / "bigger.toml", tiny(episodes=4))
+    assert main(["campaign", str(bigger), "--out", str(out), "--quiet"]) == 0
+    printed = capsys.readouterr().out
+    assert dask_cluster.address in printed and "ran 2 episodes, skipped 6" in printed
+    assert len(pd.read_parquet(out / "episodes.parquet")) == 8
 
 
 def test_a_killed_worker_loses_no_episode(tmp_path: Path, dask_cluster: LoopbackCluster) -> None:
