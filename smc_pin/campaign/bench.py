@@ -18,6 +18,7 @@ Every process it starts is stopped by its process id before it returns.
 from __future__ import annotations
 
 import json
+import os
 import signal
 import socket
 import subprocess
@@ -159,12 +160,17 @@ def fault(spec: CampaignSpec) -> dict[str, Any]:
     total = len(campaign.episodes)
     seen: list[int] = []
     killed_at: list[int] = []
+    busy: list[int] = []
     with LoopbackCluster(2) as cluster:
         victim = cluster.workers[0]
 
         def kill_once(rows: list[dict[str, Any]]) -> None:
             seen.append(len(rows))
             if not killed_at and sum(seen) >= total // 3:
+                pids = client.run(os.getpid)
+                address = next(a for a, pid in pids.items() if pid == victim.pid)
+                processing = client.processing([address])
+                busy.append(len(processing[address]))
                 victim.send_signal(signal.SIGKILL)
                 killed_at.append(sum(seen))
 
@@ -180,6 +186,7 @@ def fault(spec: CampaignSpec) -> dict[str, Any]:
     return {
         "episodes": total,
         "killed_after": killed_at[0] if killed_at else None,
+        "tasks_on_killed_worker": busy[0] if busy else None,
         "workers_left": left,
         "rows": len(keys),
         "unique": len(set(keys)),
