@@ -7,6 +7,9 @@ import json
 import math
 import os
 import signal
+import subprocess
+import sys
+import time
 import warnings
 from collections.abc import Iterator
 from pathlib import Path
@@ -264,6 +267,40 @@ def test_interrupted_run_resumes_with_only_the_missing_episodes(
     assert np.array_equal(kept["wall_s"].to_numpy(), first["wall_s"].to_numpy())  # not rerun
     again = campaign.run(tmp_path, local_client, progress=False, log=None)
     assert again.ran == 0 and again.skipped == 12
+
+
+def test_ctrl_c_keeps_the_finished_episodes(tmp_path: Path) -> None:
+    """SIGINT to a running `smc-pin campaign`: exit 130, finished episodes on disk, no worker."""
+    import psutil
+
+    spec = write_toml(tmp_path / "spec.toml", tiny(episodes=20))
+    out = tmp_path / "out"
+    command = [sys.executable, "-m", "smc_pin", "campaign", str(spec), "--out", str(out)]
+    proc = subprocess.Popen(
+        [*command, "--workers", "1", "--quiet", "--no-dashboard"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),  # even under nohup
+    )
+    try:
+        deadline = time.monotonic() + 60
+        while not list((out / "parts").glob("*.parquet")) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        children = psutil.Process(proc.pid).children(recursive=True)
+        proc.send_signal(signal.SIGINT)
+        printed, _ = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 130, printed
+    assert "interrupted" in printed
+    rows = pd.read_parquet(out / "episodes.parquet")
+    assert 0 < len(rows) < 40 and rows["key"].is_unique
+    assert not list((out / "parts").glob("*.parquet"))  # merged
+    psutil.wait_procs(children, timeout=15)
+    assert children and not any(c.is_running() for c in children)
 
 
 def _listening(pids: set[int]) -> list[tuple[int, str, int]]:

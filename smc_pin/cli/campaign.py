@@ -40,15 +40,19 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run the campaign, write its figures and print the summary; exit 0."""
+    """Run the campaign, write its figures and print the summary; exit 0 (130 on Ctrl-C)."""
     campaign = Campaign.from_toml(args.spec)
-    result = campaign.run(
-        args.out,
-        scheduler=args.scheduler,
-        workers=args.workers,
-        dashboard=not args.no_dashboard,
-        progress=not args.quiet,
-    )
+    try:
+        result = campaign.run(
+            args.out,
+            scheduler=args.scheduler,
+            workers=args.workers,
+            dashboard=not args.no_dashboard,
+            progress=not args.quiet,
+        )
+    except KeyboardInterrupt:
+        print(f"interrupted: the finished episodes are in {args.out}; rerun to resume")
+        return 130
     campaign_figures(result.episodes, args.out)
     for s in result.summary:
         p95 = "-" if s["rms_p95"] is None else f"{s['rms_p95']:.3g} {s['unit']}"
