@@ -267,6 +267,12 @@ def test_interrupted_run_resumes_with_only_the_missing_episodes(
     assert np.array_equal(kept["wall_s"].to_numpy(), first["wall_s"].to_numpy())  # not rerun
     again = campaign.run(tmp_path, local_client, progress=False, log=None)
     assert again.ran == 0 and again.skipped == 12
+    # another spec into the same folder: its own rows; the first spec's are kept aside
+    other = Campaign(CampaignSpec.from_dict(tiny(episodes=1, seed=8)))
+    assert other.run(tmp_path, local_client, progress=False, log=None).ran == 2
+    assert len(pd.read_parquet(tmp_path / "episodes.parquet")) == 2
+    kept_aside = pd.read_parquet(tmp_path / "other_episodes.parquet")
+    assert sorted(kept_aside["key"]) == sorted(rows["key"])
 
 
 def test_ctrl_c_keeps_the_finished_episodes(tmp_path: Path) -> None:

@@ -34,6 +34,8 @@ if TYPE_CHECKING:
 __all__ = ["Campaign"]
 
 _PARTS = "parts"
+#: where episodes of another definition found in DIR go (another spec, another version)
+_OTHER = "other_episodes.parquet"
 #: wall time of one episode per simulated second, a first guess to size the batches (panda
 #: on Pinocchio or MuJoCo at 1 kHz runs 3-5x faster than real time here)
 _WALL_PER_SIM_S = 0.5
@@ -187,13 +189,17 @@ class Campaign:
         rows = _read_rows(folder)
         order = {ep.key: i for i, ep in enumerate(self.episodes)}
         if len(rows):
-            rows = rows[rows["key"].isin(order)].drop_duplicates("key")
+            mine = rows["key"].isin(order)
+            if not mine.all():  # another spec's or version's episodes: kept aside, not lost
+                other = rows[~mine]
+                if (folder / _OTHER).exists():
+                    other = pd.concat([pd.read_parquet(folder / _OTHER), other])
+                _replace(other.drop_duplicates("key"), folder / _OTHER)
+            rows = rows[mine].drop_duplicates("key")
             rows = rows.iloc[rows["key"].map(order).argsort()].reset_index(drop=True)
         else:
             rows = pd.DataFrame(columns=list(EPISODE_COLUMNS))
-        tmp = folder / "episodes.parquet.tmp"
-        rows.to_parquet(tmp, index=False)
-        os.replace(tmp, folder / "episodes.parquet")
+        _replace(rows, folder / "episodes.parquet")
         for part in (folder / _PARTS).glob("*.parquet"):
             part.unlink()
         return rows
@@ -256,13 +262,18 @@ def _rows_of(future: Any, batch: list[Episode]) -> list[dict[str, Any]]:
         return [failed_row(ep, message) for ep in batch]
 
 
+def _replace(frame: pd.DataFrame, path: Path) -> None:
+    """Write `frame` to `path` atomically (a reader sees the old file or the new one)."""
+    tmp = path.with_suffix(".tmp")
+    frame.to_parquet(tmp, index=False)
+    os.replace(tmp, path)
+
+
 def _write_part(parts: Path, rows: list[dict[str, Any]]) -> None:
     import pandas as pd
 
-    name = f"{rows[0]['key']}-{len(rows)}"
-    tmp = parts / f"{name}.tmp"
-    pd.DataFrame(rows, columns=list(EPISODE_COLUMNS)).to_parquet(tmp, index=False)
-    os.replace(tmp, parts / f"{name}.parquet")
+    frame = pd.DataFrame(rows, columns=list(EPISODE_COLUMNS))
+    _replace(frame, parts / f"{rows[0]['key']}-{len(rows)}.parquet")
 
 
 def _read_rows(folder: Path) -> pd.DataFrame:

@@ -172,7 +172,7 @@ class CampaignSpec:
         if space not in SPACES:
             raise ConfigurationError(f"campaign.space must be one of {SPACES}, got {space!r}")
         allowed = [k for k, v in CONTROLLERS.items() if v[SPACES.index(space)] is not None]
-        controllers = _choices(camp, "controllers", tuple(CONTROLLERS), allowed, space)
+        controllers = _choices(camp, "controllers", tuple(allowed), allowed, space)
         plants = _choices(camp, "plants", ("pinocchio",), ENGINES, space)
         sensing = _choices(camp, "sensing", ("exact",), SENSINGS, space)
         robots = _robots(camp.get("robots", ["ur5"]))
