@@ -14,7 +14,7 @@ import numpy as np
 import numpy.typing as npt
 
 from smc_pin._validation import as_vector, check_dt
-from smc_pin.errors import ConfigurationError
+from smc_pin.errors import ConfigurationError, RobotLoadError
 from smc_pin.robot import Robot
 
 __all__ = ["Plant"]
@@ -58,6 +58,22 @@ class Plant(abc.ABC):
     def dt(self) -> float | None:
         """The integration step [s]; None until the first `advance` when left to the plant."""
         return self._dt
+
+    def _match_joints(self, engine_joints: dict[str, int], engine: str) -> list[int]:
+        """The engine's index of each of the robot's joints, in Pinocchio's order, by name.
+
+        Raises:
+            RobotLoadError: the engine's movable joints are not the robot's (it lists both).
+        """
+        names = self.robot.joint_names
+        missing = [n for n in names if n not in engine_joints]
+        extra = [n for n in engine_joints if n not in names]
+        if missing or extra:
+            raise RobotLoadError(
+                f"{engine}'s joints of {self.robot.name!r} do not match the robot's: missing "
+                f"{missing}, extra {extra}; the robot's joints: {names}"
+            )
+        return [engine_joints[n] for n in names]
 
     def substeps(self, period: float) -> tuple[int, float]:
         """Integration steps per control `period` [s] and the step [s] that divides it exactly.

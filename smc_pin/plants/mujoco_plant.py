@@ -126,13 +126,7 @@ class MujocoPlant(Plant):
         obj = mujoco.mjtObj.mjOBJ_JOINT
         mj_names = {mujoco.mj_id2name(model, obj, i): i for i in range(model.njnt)}
         pin_names = self.robot.joint_names
-        missing = [n for n in pin_names if n not in mj_names]
-        extra = [n for n in mj_names if n not in pin_names]
-        if missing or extra:
-            raise RobotLoadError(
-                f"MuJoCo's joints of {self.robot.name!r} do not match the robot's: missing "
-                f"{missing}, extra {extra}; the robot's joints: {pin_names}"
-            )
+        matched = self._match_joints(mj_names, "MuJoCo")
         self._jnt: list[int] = []
         self._pin_q: list[tuple[int, int]] = []  # (idx_q, nq) per joint
         qadr, dadr, pin_v = [], [], []
@@ -143,7 +137,7 @@ class MujocoPlant(Plant):
                     f"joint {pin_names[jid - 1]!r} has {joint.nv} dofs; MujocoPlant takes "
                     "1-dof joints (revolute, continuous, prismatic)"
                 )
-            mj = mj_names[pin_names[jid - 1]]
+            mj = matched[jid - 1]
             self._jnt.append(mj)
             self._pin_q.append((int(joint.idx_q), int(joint.nq)))
             qadr.append(int(model.jnt_qposadr[mj]))

@@ -150,15 +150,8 @@ class PyBulletPlant(Plant):
             if info[2] != pb.JOINT_FIXED:
                 movable[info[1].decode()] = j
         names = self.robot.joint_names
-        missing = [n for n in names if n not in movable]
-        extra = [n for n in movable if n not in names]
-        if missing or extra:
-            raise RobotLoadError(
-                f"PyBullet's joints of {self.robot.name!r} do not match the robot's: missing "
-                f"{missing}, extra {extra}; the robot's joints: {names}"
-            )
         model = self.robot.model
-        self._index = [movable[n] for n in names]  # Pinocchio's joint order
+        self._index = self._match_joints(movable, "PyBullet")  # Pinocchio's joint order
         # Pinocchio's joint indices sorted by Bullet's: Bullet's k-th movable joint
         self._bullet_order = sorted(range(len(names)), key=lambda k: self._index[k])
         self._pin_q = [
