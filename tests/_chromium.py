@@ -66,6 +66,8 @@ def screenshot(
             "--enable-unsafe-swiftshader",
             "--disable-background-networking",
             "--no-first-run",
+            "--hide-scrollbars",
+            "--force-device-scale-factor=1",  # the PNG is `size` pixels, whatever the display
             f"--window-size={size[0]},{size[1]}",
             f"--virtual-time-budget={budget_ms}",
             f"--user-data-dir={profile}",

@@ -20,7 +20,6 @@ import numpy as np
 import pinocchio as pin
 import pytest
 import umsgpack
-from matplotlib.colors import rgb_to_hsv
 
 from smc_pin.cli import main
 from smc_pin.simulation.paper import run_paper_case
@@ -469,20 +468,37 @@ def test_write_html_of_a_meshed_arm(ur5_html):
 # 4. the page in a browser
 
 
+# What is judged is independent of the shades a software renderer picks: the pixels that differ
+# from the page with the same camera and no robot, where they lie against the robot's points
+# projected with the page's own camera (read back from its scene commands), and their share.
+
+WINDOW = (800, 600)  # the screenshot's width, height [px]
+
+
 def _diff_pixels(a: np.ndarray, b: np.ndarray, threshold: float = 0.1) -> np.ndarray:
     return np.abs(a - b).max(axis=-1) > threshold
 
 
-def _orange_pixels(image: np.ndarray) -> np.ndarray:
-    """Lit/shaded pixels of the link colour (0.85, 0.55, 0.15): hue ~34 deg."""
-    hsv = rgb_to_hsv(np.clip(image, 0.0, 1.0))
-    hue = hsv[..., 0] * 360.0
-    return (hue > 20.0) & (hue < 45.0) & (hsv[..., 1] > 0.5) & (hsv[..., 2] > 0.3)
+def page_camera(commands: list[dict]) -> tuple[np.ndarray, np.ndarray]:
+    """The eye `(3,)` [m, page frame] and the shift world -> page `(3,)` the page sets."""
+    eye = [c["value"] for c in commands if c.get("path") == "/Cameras/default/rotated/<object>"]
+    x, y_up, minus_y = eye[-1]  # meshcat's y-up camera frame: (x, z, -y)
+    shift = set_transforms(commands).get("/meshcat", np.eye(4))[:3, 3]
+    return np.array([x, -minus_y, y_up]), shift
 
 
-def _gray_pixels(image: np.ndarray) -> np.ndarray:
-    hsv = rgb_to_hsv(np.clip(image, 0.0, 1.0))
-    return (hsv[..., 1] < 0.25) & (hsv[..., 2] > 0.1)
+def project(points: np.ndarray, eye: np.ndarray, shift: np.ndarray) -> np.ndarray:
+    """Pixels `(N, 2)` (column, row) of world points seen by meshcat's camera (fov 75°, z up)."""
+    view = -eye / np.linalg.norm(eye)  # the camera looks at the page origin
+    right = np.cross(view, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, view)
+    rel = np.asarray(points, dtype=float) + shift - eye
+    depth = rel @ view
+    focal = 0.5 * WINDOW[1] / math.tan(math.radians(37.5))
+    column = 0.5 * WINDOW[0] + focal * (rel @ right) / depth
+    row = 0.5 * WINDOW[1] - focal * (rel @ up) / depth
+    return np.column_stack([column, row])
 
 
 @pytest.fixture(scope="module")
@@ -497,7 +513,7 @@ def render(chromium, out_dir):
 
     def _render(html: Path) -> np.ndarray:
         if html not in cache:
-            cache[html] = screenshot(chromium, html, html.with_suffix(".png"))
+            cache[html] = screenshot(chromium, html, html.with_suffix(".png"), size=WINDOW)
         return cache[html]
 
     return _render
@@ -512,46 +528,101 @@ def empty_page(out_dir):
     return path
 
 
-def _same_camera_page(robot, path: Path) -> Path:
-    """The page of a RobotScene of `robot` with the robot deleted: its camera, no robot."""
-    with MeshcatServer() as server:
-        viewer = server.visualizer()
-        RobotScene(robot, viewer)
-        viewer["smc_pin"].delete()
-        html = viewer.static_html()
-    assert not any(p.startswith("/meshcat/smc_pin") for p in set_objects(scene_commands(html)))
-    path.write_text(html, encoding="utf-8")
-    return path
+def _pages(robot, result, path: Path) -> tuple[Path, Path]:
+    """Static pages of `build_scene` (the robot at the run's first sample), and the same with
+    the robot deleted: the same camera and grid, no robot."""
+    pages = []
+    for suffix, keep in (("", True), ("_camera", False)):
+        with MeshcatServer() as server:
+            viewer = server.visualizer()
+            build_scene(robot, result, viewer)
+            if not keep:
+                viewer["smc_pin"].delete()
+            html = viewer.static_html()
+        has_robot = any(
+            p.startswith("/meshcat/smc_pin/robot") for p in set_objects(scene_commands(html))
+        )
+        assert has_robot == keep
+        page = path.with_name(f"{path.stem}{suffix}.html")
+        page.write_text(html, encoding="utf-8")
+        pages.append(page)
+    return pages[0], pages[1]
 
 
-def test_browser_shows_the_su_leung_paper_animation(
-    render, paper_cli_dir, empty_page, su_leung, out_dir
-):
-    page = paper_cli_dir / "paper.html"
-    assert page.is_file()
-    robot_image = render(page)
-    empty_image = render(empty_page)
-    camera_image = render(_same_camera_page(su_leung, out_dir / "su_leung_camera.html"))
-    assert robot_image.shape == empty_image.shape == (600, 800, 3)
-    assert robot_image.std() > 0.05  # a picture, not a blank page
-    assert _diff_pixels(robot_image, empty_image).sum() > 500
-    # with the same camera, what differs is the robot (and its ghost)
-    assert _diff_pixels(robot_image, camera_image).sum() > 500
-    orange = _orange_pixels(robot_image).sum()
-    assert orange > 200, orange
-    assert _orange_pixels(empty_image).sum() < 50
-    assert _orange_pixels(camera_image).sum() < 50
-    assert (_orange_pixels(robot_image) & _diff_pixels(robot_image, camera_image)).sum() > 200
-
-
-def test_browser_shows_the_ur5_meshes(render, ur5_html, empty_page, ur5, out_dir):
-    robot_image = render(ur5_html)
-    empty_image = render(empty_page)
-    camera_image = render(_same_camera_page(ur5, out_dir / "ur5_camera.html"))
-    assert _diff_pixels(robot_image, empty_image).sum() > 500
+def _assert_robot_drawn_where_projected(render, robot, result, path: Path) -> float:
+    """The robot at `result.q[0]` is drawn where the page's camera projects it; its share."""
+    robot_page, camera_page = _pages(robot, result, path)
+    robot_image, camera_image = render(robot_page), render(camera_page)
+    assert robot_image.shape == (WINDOW[1], WINDOW[0], 3)
+    assert robot_image.std() > 0.02  # a picture, not a blank page
     changed = _diff_pixels(robot_image, camera_image)
-    assert changed.sum() > 500
-    assert (changed & _gray_pixels(robot_image)).sum() > 400  # the gray UR5 meshes
+    share = float(changed.mean())
+    assert 2e-3 < share < 0.6, share
+    eye, shift = page_camera(scene_commands(robot_page.read_text(encoding="utf-8")))
+    model, data = robot.model, robot.model.createData()
+    pin.forwardKinematics(model, data, result.q[0])
+    joints = np.array([data.oMi[j].translation for j in range(1, model.njoints)])
+    pixels = project(joints, eye, shift)
+    rows, cols = np.nonzero(changed)
+    for column, row in pixels:  # every joint has drawn pixels within 12 px
+        assert np.min(np.hypot(cols - column, rows - row)) < 12.0, (column, row)
+    # the drawn pixels lie around the projected arm (margin: 15 % of the view for the meshes)
+    low, high = pixels.min(axis=0) - 0.15 * WINDOW[1], pixels.max(axis=0) + 0.15 * WINDOW[1]
+    inside = (cols >= low[0]) & (cols <= high[0]) & (rows >= low[1]) & (rows <= high[1])
+    assert inside.mean() > 0.95, inside.mean()
+    return share
+
+
+def _swept_fraction(robot, result, commands) -> float:
+    """The projected swept volume's extent as a fraction of the view (height, or width at 4:3)."""
+    with MeshcatServer() as server:
+        points = RobotScene(robot, server.visualizer(), ghost=False).swept_points(result)
+    pixels = project(points, *page_camera(commands))
+    extent = np.ptp(pixels, axis=0)
+    return float(max(extent[0] / WINDOW[0], extent[1] / WINDOW[1]))
+
+
+def test_browser_shows_the_su_leung_arm_where_its_camera_looks(
+    render, su_leung, paper_result, out_dir
+):
+    _assert_robot_drawn_where_projected(render, su_leung, paper_result, out_dir / "su_static.html")
+
+
+def test_browser_shows_the_ur5_meshes_where_its_camera_looks(render, ur5, ur5_result, out_dir):
+    share = _assert_robot_drawn_where_projected(
+        render, ur5, ur5_result, out_dir / "ur5_static.html"
+    )
+    assert share > 0.02, share  # meshes, not lines
+
+
+def test_browser_plays_the_su_leung_paper_animation(render, paper_cli_dir, empty_page):
+    page = paper_cli_dir / "paper.html"
+    commands = scene_commands(page.read_text(encoding="utf-8"))
+    assert any(c["type"] == "set_animation" for c in commands)
+    robot_image, empty_image = render(page), render(empty_page)
+    assert robot_image.shape == empty_image.shape == (WINDOW[1], WINDOW[0], 3)
+    assert robot_image.std() > 0.02
+    assert _diff_pixels(robot_image, empty_image).sum() > 500
+
+
+def test_html_frames_the_motion(su_leung, paper_result, ur5, ur5_result, out_dir):
+    """The camera looks at the centre of the swept volume, which fills about half the view;
+    the grid is below the lowest point, or hidden for the planar paper arm."""
+    for robot, result, planar in ((su_leung, paper_result, True), (ur5, ur5_result, False)):
+        robot_page, _ = _pages(robot, result, out_dir / f"{robot.name}_framing.html")
+        commands = scene_commands(robot_page.read_text(encoding="utf-8"))
+        with MeshcatServer() as server:
+            points = RobotScene(robot, server.visualizer(), ghost=False).swept_points(result)
+        _, shift = page_camera(commands)
+        np.testing.assert_allclose(-shift, 0.5 * (points.min(axis=0) + points.max(axis=0)))
+        fraction = _swept_fraction(robot, result, commands)
+        assert 0.35 < fraction < 0.65, (robot.name, fraction)
+        grid = [c for c in commands if c.get("path") == "/Grid"]
+        if planar:
+            assert grid and grid[-1]["type"] == "set_property" and grid[-1]["value"] is False
+        else:
+            floor = set_transforms(commands)["/Grid"][2, 3] - shift[2]
+            assert floor < points[:, 2].min()
 
 
 # ------------------------------------------------------------------------------------------

@@ -16,7 +16,10 @@ __all__ = ["build_scene", "play_live", "write_html"]
 
 
 def build_scene(robot: Robot, result: SimulationResult, viewer: object) -> RobotScene:
-    """A scene of `robot` with the ghost (joint runs) or the task paths (Cartesian runs)."""
+    """A scene of `robot` with the ghost (joint runs) or the task paths (Cartesian runs).
+
+    The camera is aimed at the centre of the motion and frames it (`RobotScene.frame_motion`).
+    """
     joint_run = bool(np.all(np.isfinite(result.q_d)))
     scene = RobotScene(robot, viewer, ghost=joint_run)
     if result.x.shape[1] == 3 and result.x_error.shape[1] > 0:
@@ -25,6 +28,7 @@ def build_scene(robot: Robot, result: SimulationResult, viewer: object) -> Robot
         scene.add_path("desired", desired_positions(result), color=0xFF8800)
         scene.add_path("actual", result.x, color=0x2266FF)
     scene.display(result.q[0], result.q_d[0] if joint_run else None)
+    scene.frame_motion(scene.swept_points(result))
     return scene
 
 

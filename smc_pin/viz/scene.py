@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import math
 from typing import Any
 
 import numpy as np
@@ -23,6 +24,8 @@ __all__ = ["RobotScene", "primitive_geometry"]
 _LINK_COLOR = np.array([0.85, 0.55, 0.15, 1.0])
 _MASS_COLOR = np.array([0.25, 0.25, 0.3, 1.0])
 _GHOST_COLOR = [0.2, 0.55, 1.0, 0.35]
+_FOV_DEG = 75.0  # meshcat's default camera: vertical field of view
+_ASPECT = 4.0 / 3.0  # the page's width / height assumed for framing
 
 
 def _segment(a: np.ndarray, b: np.ndarray) -> pin.SE3:
@@ -151,8 +154,68 @@ class RobotScene:
         direction = np.array([0.35, -1.0, 0.3])
         return 2.2 * max(reach, 0.3) * direction / np.linalg.norm(direction)
 
+    def swept_points(self, result: SimulationResult, samples: int = 60) -> np.ndarray:
+        """World positions `(N, 3)` [m] of every frame at `samples` instants of `result`."""
+        model = self.robot.model
+        data = model.createData()
+        indices = np.unique(np.linspace(0, len(result.t) - 1, samples).round().astype(int))
+        points: list[np.ndarray] = []
+        for k in indices:
+            pin.framesForwardKinematics(model, data, result.q[k])
+            points.extend(data.oMf[f].translation.copy() for f in range(model.nframes))
+        return np.asarray(points, dtype=float)
+
+    def frame_motion(self, points: npt.ArrayLike, fill: float = 0.5) -> np.ndarray:
+        """Centre the view on `points` `(N, 3)` [m] and fit them to `fill` of it.
+
+        meshcat's orbit controls always look at the world origin of the page (moving
+        `/Cameras/default` moves the eye, not what it looks at), so the scene is shifted
+        instead: `/meshcat` (everything drawn here) and `/Axes` by minus the centre of the
+        points' bounding box. The eye goes along `default_eye`'s direction, at the distance
+        where the points' extent across the view (plus 5 cm for the links' thickness) is
+        `fill` of the view's height (vertical field of view 75°) or of its width (a 4:3
+        page): `d = extent / (2 · fill · tan 37.5°)`. The floor grid goes 1 cm below the
+        lowest point; for a planar motion (all points in one plane, the paper's arm) it is
+        hidden, so that the arm is not drawn through it.
+
+        Returns:
+            The centre `(3,)` [m, world], now at the middle of the view.
+        """
+        import meshcat.transformations as tf
+
+        pts = np.asarray(points, dtype=float).reshape(-1, 3)
+        pts = pts[np.all(np.isfinite(pts), axis=1)]
+        low, high = pts.min(axis=0), pts.max(axis=0)
+        centre = 0.5 * (low + high)
+        view = self.default_eye(self.robot)
+        view = view / np.linalg.norm(view)
+        right = np.cross(np.array([0.0, 0.0, 1.0]), view)
+        right /= np.linalg.norm(right)
+        up = np.cross(view, right)
+        offsets = pts - centre
+        height = float(np.ptp(offsets @ up)) + 0.1
+        width = float(np.ptp(offsets @ right)) + 0.1
+        half_tan = math.tan(math.radians(_FOV_DEG / 2.0))
+        distance = max(height, width / _ASPECT) / (2.0 * fill * half_tan)
+        distance += 0.5 * float(np.ptp(offsets @ view))  # the near side of the volume
+        self.set_camera(distance * view)
+        shift = tf.translation_matrix(-centre)
+        self.viewer["/meshcat"].set_transform(shift)
+        self.viewer["/Axes"].set_transform(shift)
+        spread = pts - pts.mean(axis=0)
+        normal = np.linalg.svd(spread, full_matrices=False)[2][-1]
+        if float(np.max(np.abs(spread @ normal))) < 1e-6 * max(height, width):
+            self.viewer["/Grid"].set_property("visible", False)
+        else:
+            floor = np.array([0.0, 0.0, low[2] - 0.01]) - centre
+            self.viewer["/Grid"].set_transform(tf.translation_matrix(floor))
+        return np.asarray(centre, dtype=float)
+
     def set_camera(self, eye: npt.ArrayLike) -> None:
-        """Put meshcat's default camera at `eye` `(3,)` [m, world], looking at the origin."""
+        """Put meshcat's default camera at `eye` `(3,)` [m, page frame], looking at the origin.
+
+        The page frame is the world frame, shifted by `frame_motion` when it centres a motion.
+        """
         x, y, z = (float(c) for c in np.asarray(eye, dtype=float))
         # the camera object lives in meshcat's y-up frame: world (x, y, z) -> (x, z, -y)
         self.viewer["/Cameras/default/rotated/<object>"].set_property("position", [x, z, -y])
