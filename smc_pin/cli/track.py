@@ -14,7 +14,7 @@ import numpy as np
 from smc_pin.cli.viewer import add_viewer_arguments, show_run
 from smc_pin.errors import ConfigurationError
 from smc_pin.plots import plot_run, plot_task_run
-from smc_pin.robot import load_robot
+from smc_pin.robot import INERTIA_MODES, load_robot
 from smc_pin.simulation.tracking import (
     CARTESIAN_TRAJECTORIES,
     run_cartesian_tracking,
@@ -73,6 +73,13 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     parser.add_argument("--duration", type=float, default=6.0, help="simulated time [s]")
     parser.add_argument("--control-dt", type=float, default=1e-3, help="control period [s]")
     parser.add_argument("--lock", action="append", default=[], help="a joint to lock (repeat)")
+    parser.add_argument(
+        "--inertia",
+        choices=INERTIA_MODES,
+        default="strict",
+        help="a link with an unphysical inertia: refuse the URDF (strict, default), load it "
+        "as it is (warn), or make the smallest change to its principal moments (repair)",
+    )
     parser.add_argument("--out", type=Path, default=Path("out/track"), help="output folder")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     add_viewer_arguments(parser, "track.html")
@@ -86,7 +93,12 @@ def _rounded(values: np.ndarray, scale: float = 1.0) -> list[float]:
 def run(args: argparse.Namespace) -> int:
     """Run the tracking case, write `metrics.json`, `result.npz` and figures, print a summary."""
     start = time.perf_counter()
-    robot = load_robot(args.robot, args.lock, load_geometry=not args.no_html or args.viewer)
+    robot = load_robot(
+        args.robot,
+        args.lock,
+        load_geometry=not args.no_html or args.viewer,
+        inertia=args.inertia,
+    )
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
     t_after = min(2.0 if args.space == "cartesian" else 3.0, 0.5 * args.duration)

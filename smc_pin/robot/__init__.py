@@ -1,10 +1,18 @@
 """Robot loading: any URDF (a path, a name in `robots/`, or an example-robot-data name)."""
 
+from smc_pin.robot.inertia_repair import (
+    INERTIA_MODES,
+    InertiaRepair,
+    repair_inertia,
+    triangle_violation,
+)
 from smc_pin.robot.registry import RobotEntry, example_robot_data_share, known_robots
 from smc_pin.robot.robot import Robot, load_robot
 from smc_pin.robot.urdf_tools import check_urdf, read_urdf, write_payload_urdf
 
 __all__ = [
+    "INERTIA_MODES",
+    "InertiaRepair",
     "Robot",
     "RobotEntry",
     "check_urdf",
@@ -12,5 +20,7 @@ __all__ = [
     "known_robots",
     "load_robot",
     "read_urdf",
+    "repair_inertia",
+    "triangle_violation",
     "write_payload_urdf",
 ]

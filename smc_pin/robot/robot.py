@@ -21,7 +21,7 @@ import pinocchio as pin
 from smc_pin._validation import as_vector
 from smc_pin.errors import InputError, RobotLoadError
 from smc_pin.robot.registry import known_robots
-from smc_pin.robot.urdf_tools import check_urdf
+from smc_pin.robot.urdf_tools import check_urdf, repaired_urdf_text
 
 __all__ = ["Robot", "load_robot"]
 
@@ -383,6 +383,7 @@ def load_robot(
     *,
     package_dirs: Iterable[str | Path] = (),
     load_geometry: bool = True,
+    inertia: str = "strict",
 ) -> Robot:
     """Load a fixed-base arm from a URDF path, a `robots/` name or an example-robot-data name.
 
@@ -397,10 +398,17 @@ def load_robot(
         package_dirs: extra folders for `package://` mesh URIs.
         load_geometry: also build the visual and collision models (skipped with a warning
             when a mesh does not resolve: the dynamics do not need them).
+        inertia: a link whose rotational inertia is not physical (not positive semi-definite,
+            or principal moments breaking the triangle inequality `λ₃ ≤ λ₁ + λ₂`):
+            `"strict"` (default) refuses the file; `"warn"` loads it as it is, with a
+            warning; `"repair"` loads it with the smallest change to the principal moments
+            that makes them physical (`repair_inertia`; axes, mass and centre of mass kept)
+            and warns with the change per link.
 
     Raises:
-        RobotLoadError: unknown name, missing file, invalid URDF, unknown locked joint,
-            floating base, or no movable joint.
+        RobotLoadError: unknown name, missing file, invalid URDF, unphysical inertia (with
+            `inertia="strict"`), unknown locked joint, floating base, or no movable joint.
+        InputError: an unknown `inertia` mode.
     """
     path, name, default_dirs, locked, home = _resolve(spec)
     if isinstance(locked_joints, Mapping):
@@ -410,9 +418,12 @@ def load_robot(
             raise RobotLoadError("locked_joints must be a list of names or a mapping, not a string")
         locked.update({str(k): None for k in locked_joints})  # type: ignore[misc]
     dirs = tuple(Path(d) for d in package_dirs) + default_dirs
-    check_urdf(path, locked=locked)
+    repairs = check_urdf(path, locked=locked, inertia=inertia)
     try:
-        model = pin.buildModelFromUrdf(str(path))
+        if repairs:
+            model = pin.buildModelFromXML(repaired_urdf_text(path, repairs))
+        else:
+            model = pin.buildModelFromUrdf(str(path))
     except (RuntimeError, ValueError) as exc:
         raise RobotLoadError(f"Pinocchio could not read {path}: {exc}") from None
     visual = collision = None

@@ -19,11 +19,12 @@ import numpy.typing as npt
 
 from smc_pin._validation import as_vector
 from smc_pin.errors import InputError, RobotLoadError
+from smc_pin.robot.inertia_repair import INERTIA_MODES, InertiaRepair, repair_inertia
 
 if TYPE_CHECKING:
     import yourdfpy
 
-__all__ = ["check_urdf", "read_urdf", "write_payload_urdf"]
+__all__ = ["check_urdf", "read_urdf", "repaired_urdf_text", "write_payload_urdf"]
 
 JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
 
@@ -133,6 +134,14 @@ _INERTIA_DEFAULTS = (
     ("iyz", "0"),
     ("izz", "1"),
 )
+_INERTIA_KEYS = {
+    "ixx": (0, 0),
+    "ixy": (0, 1),
+    "ixz": (0, 2),
+    "iyy": (1, 1),
+    "iyz": (1, 2),
+    "izz": (2, 2),
+}
 _SHAPE_FIELDS = {
     "box": (("size", 3),),
     "cylinder": (("radius", 1), ("length", 1)),
@@ -222,7 +231,9 @@ def _read_joint(xml: ET.Element) -> _Joint:
     )
 
 
-def check_urdf(path: str | Path, locked: Iterable[str] = ()) -> None:
+def check_urdf(
+    path: str | Path, locked: Iterable[str] = (), *, inertia: str = "strict"
+) -> dict[str, InertiaRepair]:
     """Parse and validate a URDF before Pinocchio reads it.
 
     The structure: XML with a named <robot> root, named links and joints of the URDF types,
@@ -234,10 +245,23 @@ def check_urdf(path: str | Path, locked: Iterable[str] = ()) -> None:
     links without <inertial> and about mimic joints (loaded as independent joints) not in
     `locked`.
 
+    Args:
+        path: the URDF.
+        locked: joints that will be locked (no mimic warning for them).
+        inertia: what to do with an unphysical rotational inertia (not positive semi-definite,
+            or breaking the triangle inequality): `"strict"` refuses the file, `"warn"` warns
+            and leaves it, `"repair"` warns with the change `repair_inertia` makes per link.
+
+    Returns:
+        The repairs by link name (empty unless `inertia="repair"` found something to fix).
+
     Raises:
         RobotLoadError: if the file cannot be parsed or any check fails; the message lists the
-            problems.
+            problems (and, for inertias, names the `inertia` option).
+        InputError: on an unknown `inertia` mode.
     """
+    if inertia not in INERTIA_MODES:
+        raise InputError(f"inertia must be one of {INERTIA_MODES}, got {inertia!r}")
     path = Path(path)
     root = _check_tree(path)
     try:
@@ -258,6 +282,31 @@ def check_urdf(path: str | Path, locked: Iterable[str] = ()) -> None:
     problems += [p for joint in joints for p in _joint_problems(joint)]
     if problems:
         raise RobotLoadError(f"{path} is not a physical arm: " + "; ".join(problems))
+    unphysical = {link.name: p for link in links if (p := _inertia_problem(link)) is not None}
+    repairs: dict[str, InertiaRepair] = {}
+    if unphysical and inertia == "strict":
+        raise RobotLoadError(
+            f"{path} is not a physical arm: "
+            + "; ".join(unphysical.values())
+            + ". Load it with inertia='repair' (the smallest change to the principal moments "
+            "that makes them physical) or inertia='warn' (as it is); --inertia on the CLI"
+        )
+    if unphysical and inertia == "warn":
+        warnings.warn(
+            f"{path}: loaded as it is (inertia='warn'): " + "; ".join(unphysical.values()),
+            stacklevel=3,
+        )
+    if unphysical and inertia == "repair":
+        by_name = {link.name: link for link in links}
+        for name in unphysical:
+            inertial = by_name[name].inertial
+            assert inertial is not None
+            repairs[name] = repair_inertia(inertial.inertia)
+        warnings.warn(
+            f"{path}: repaired unphysical inertias (inertia='repair'): "
+            + "; ".join(_repair_message(n, fix) for n, fix in repairs.items()),
+            stacklevel=3,
+        )
     children = {j.child for j in joints if j.type != "fixed"}
     moving_bare = [link.name for link in links if link.inertial is None and link.name in children]
     if moving_bare:
@@ -274,6 +323,20 @@ def check_urdf(path: str | Path, locked: Iterable[str] = ()) -> None:
             "regressor does not support mimic joints); lock them with locked_joints if needed",
             stacklevel=3,
         )
+    return repairs
+
+
+def repaired_urdf_text(path: str | Path, repairs: dict[str, InertiaRepair]) -> str:
+    """The URDF text of `path` with the `<inertia>` of each link in `repairs` replaced."""
+    tree = ET.parse(path)
+    for link in tree.getroot().findall("link"):
+        fix = repairs.get(str(link.get("name")))
+        node = None if fix is None else link.find("inertial/inertia")
+        if fix is None or node is None:
+            continue
+        for key, (i, j) in _INERTIA_KEYS.items():
+            node.set(key, repr(float(fix.inertia[i, j])))
+    return ET.tostring(tree.getroot(), encoding="unicode")
 
 
 def _check_tree(path: Path) -> ET.Element:
@@ -342,15 +405,40 @@ def _link_problems(link: _Link) -> list[str]:
         scale = max(1.0, float(np.max(np.abs(mat))))
         if scale > MAX_MASS * MAX_LENGTH:  # before eigvalsh, which overflows on huge values
             out.append(f"link {name!r} has an inertia above {MAX_MASS * MAX_LENGTH:g} kg·m²")
-        else:
-            eig = np.linalg.eigvalsh(0.5 * (mat + mat.T))
-            if eig.min() < -1e-9 * scale:
-                out.append(f"link {name!r} has an inertia that is not positive semi-definite")
-            elif eig.sum() > 0 and 2.0 * eig.max() > eig.sum() * (1 + 1e-6) + 1e-12:
-                out.append(f"link {name!r} violates the triangle inequality of principal inertias")
     if not _finite(inertial.com) or float(np.max(np.abs(inertial.com))) > MAX_LENGTH:
         out.append(f"link {name!r} has its centre of mass farther than {MAX_LENGTH:g} m or NaN")
     return out
+
+
+def _inertia_problem(link: _Link) -> str | None:
+    """Whether a link's finite, bounded inertia is unphysical: not PSD, or not a triangle."""
+    inertial = link.inertial
+    if inertial is None or not _finite(inertial.inertia):
+        return None
+    mat = inertial.inertia
+    scale = max(1.0, float(np.max(np.abs(mat))))
+    if scale > MAX_MASS * MAX_LENGTH:
+        return None  # reported by _link_problems
+    eig = np.linalg.eigvalsh(0.5 * (mat + mat.T))
+    if eig.min() < -1e-9 * scale:
+        return f"link {link.name!r} has an inertia that is not positive semi-definite"
+    if eig.sum() > 0 and 2.0 * eig.max() > eig.sum() * (1 + 1e-6) + 1e-12:
+        excess = 100.0 * (eig[2] - eig[0] - eig[1]) / eig[2]
+        return (
+            f"link {link.name!r} violates the triangle inequality of principal inertias "
+            f"(λ₃ exceeds λ₁ + λ₂ by {excess:.3g} % of λ₃)"
+        )
+    return None
+
+
+def _repair_message(link: str, fix: InertiaRepair) -> str:
+    before = ", ".join(f"{m:.6g}" for m in fix.moments_before)
+    after = ", ".join(f"{m:.6g}" for m in fix.moments_after)
+    change = float(np.max(np.abs(fix.moments_after - fix.moments_before)))
+    return (
+        f"link {link!r}: principal moments ({before}) -> ({after}) kg·m² (largest change "
+        f"{change:.3g} kg·m²; principal axes, mass and centre of mass kept)"
+    )
 
 
 def _joint_problems(joint: _Joint) -> list[str]:
