@@ -10,18 +10,27 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 
 from smc_pin.cli.viewer import add_viewer_arguments, show_run
 from smc_pin.errors import ConfigurationError
 from smc_pin.plots import plot_run, plot_task_run
-from smc_pin.robot import INERTIA_MODES, load_robot
+from smc_pin.robot import (
+    INERTIA_MODES,
+    Robot,
+    StartPose,
+    joint_limit_margin,
+    load_robot,
+    manipulability,
+    start_configuration,
+)
 from smc_pin.simulation.tracking import (
     CARTESIAN_TRAJECTORIES,
     run_cartesian_tracking,
     run_joint_tracking,
 )
 
-__all__ = ["add_parser", "parse_axes", "run"]
+__all__ = ["add_parser", "parse_axes", "run", "start_pose"]
 
 
 def parse_axes(text: str | None) -> tuple[int, ...] | None:
@@ -80,10 +89,45 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
         help="a link with an unphysical inertia: refuse the URDF (strict, default), load it "
         "as it is (warn), or make the smallest change to its principal moments (repair)",
     )
+    parser.add_argument(
+        "--q0",
+        default=None,
+        help="Cartesian start: joint angles 'a1,a2,...' [rad or m] (nv values) or 'home'; "
+        "default: the name's home, else a seeded search for a pose of large manipulability "
+        "15%% of each range off the joint limits, gravity under half the effort limits",
+    )
     parser.add_argument("--out", type=Path, default=Path("out/track"), help="output folder")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     add_viewer_arguments(parser, "track.html")
     parser.set_defaults(func=run)
+
+
+def start_pose(
+    robot: Robot, text: str | None, frame: str, rows: str | tuple[int, ...]
+) -> StartPose:
+    """The start of a Cartesian run from `--q0`: angles, `home`, or None (`start_configuration`).
+
+    Raises:
+        ConfigurationError: on text that is not `home` or nv numbers.
+    """
+    if text is None:
+        return start_configuration(robot, frame, rows)
+    if text.strip().lower() == "home":
+        q = robot.home()
+        source = "home"
+    else:
+        try:
+            angles = [float(v) for v in text.replace(",", " ").split()]
+        except ValueError:
+            angles = []
+        if len(angles) != robot.nv or not all(math.isfinite(a) for a in angles):
+            raise ConfigurationError(
+                f"--q0 takes 'home' or {robot.nv} finite joint angles separated by commas "
+                f"(joints: {', '.join(robot.joint_names)}), got {text!r}"
+            )
+        q = robot.configuration(angles)
+        source = "user"
+    return StartPose(q, manipulability(robot, q, frame, rows), joint_limit_margin(robot, q), source)
 
 
 def _rounded(values: np.ndarray, scale: float = 1.0) -> list[float]:
@@ -116,18 +160,30 @@ def run(args: argparse.Namespace) -> int:
             raise ConfigurationError(
                 "--trajectory sinusoid is a joint trajectory: use --space joint"
             )
+        axes = parse_axes(args.axes)
+        frame = robot.end_effector_frame if args.frame is None else args.frame
+        robot.frame_id(frame)  # an unknown frame fails here, before the search
+        rows = "pose" if args.mode == "pose" else ("position" if axes is None else axes)
+        initial = start_pose(robot, args.q0, frame, rows)
+        metrics["start"] = {
+            "source": initial.source,
+            "q0": _rounded(pin.difference(robot.model, robot.neutral(), initial.q)),
+            "manipulability": round(initial.manipulability, 9),
+            "joint_limit_margin": round(initial.limit_margin, 6),
+        }
         run_c = run_cartesian_tracking(
             robot,
-            frame=args.frame,
+            frame=frame,
             mode=args.mode,
             trajectory=kind,
-            axes=parse_axes(args.axes),
+            axes=axes,
             plane=args.plane,
             radius=args.radius,
             frequency=0.5 if args.frequency is None else args.frequency,
             payload_kg=args.payload,
             duration=args.duration,
             t_after=t_after,
+            q0=initial.q,
             control_dt=args.control_dt,
             progress=not args.quiet,
         )
@@ -156,6 +212,11 @@ def run(args: argparse.Namespace) -> int:
     else:
         if args.trajectory not in (None, "sinusoid"):
             raise ConfigurationError("joint space tracks --trajectory sinusoid")
+        if args.q0 is not None:
+            raise ConfigurationError(
+                "--q0 sets the start of a Cartesian run (--space cartesian); a joint run starts "
+                "0.1 rad off the middle of the joint ranges"
+            )
         run_j = run_joint_tracking(
             robot,
             payload_kg=args.payload,

@@ -8,6 +8,12 @@ from smc_pin.robot.inertia_repair import (
 )
 from smc_pin.robot.registry import RobotEntry, example_robot_data_share, known_robots
 from smc_pin.robot.robot import Robot, load_robot
+from smc_pin.robot.start_pose import (
+    StartPose,
+    joint_limit_margin,
+    manipulability,
+    start_configuration,
+)
 from smc_pin.robot.urdf_tools import check_urdf, read_urdf, write_payload_urdf
 
 __all__ = [
@@ -15,12 +21,16 @@ __all__ = [
     "InertiaRepair",
     "Robot",
     "RobotEntry",
+    "StartPose",
     "check_urdf",
     "example_robot_data_share",
+    "joint_limit_margin",
     "known_robots",
     "load_robot",
+    "manipulability",
     "read_urdf",
     "repair_inertia",
+    "start_configuration",
     "triangle_violation",
     "write_payload_urdf",
 ]

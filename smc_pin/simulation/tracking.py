@@ -20,7 +20,7 @@ import pinocchio as pin
 from smc_pin.controllers import CartesianSMC, JointSMC
 from smc_pin.errors import ConfigurationError
 from smc_pin.regressor import SlotineLiRegressor
-from smc_pin.robot import Robot
+from smc_pin.robot import Robot, start_configuration
 from smc_pin.simulation.metrics import (
     TaskMetrics,
     TrackingMetrics,
@@ -186,7 +186,9 @@ def run_cartesian_tracking(
         payload_kg: the unknown payload [kg].
         duration: simulated time [s].
         t_after: metrics over `t ≥ t_after` [s].
-        q0: initial configuration `(nq,)`; default `robot.home()`.
+        q0: initial configuration `(nq,)`; default `start_configuration(robot, frame)`: the
+            name's home, else a seeded search for a pose of large manipulability away from
+            the joint limits and torque saturation.
         control_dt: control period [s]; the plant step is a tenth of it.
         progress: show a progress bar.
 
@@ -198,7 +200,8 @@ def run_cartesian_tracking(
             f"trajectory must be one of {CARTESIAN_TRAJECTORIES}, got {trajectory!r}"
         )
     frame = robot.end_effector_frame if frame is None else frame
-    start = robot.home() if q0 is None else np.asarray(q0, dtype=float)
+    rows = "pose" if mode == "pose" else ("position" if axes is None else tuple(axes))
+    start = start_configuration(robot, frame, rows).q if q0 is None else np.asarray(q0, float)
     pose = frame_pose(robot, start, frame)
     path: CartesianTrajectory
     if trajectory == "circle":
