@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import abc
 import math
-from typing import TYPE_CHECKING, Any, NamedTuple, Protocol
+from typing import TYPE_CHECKING, Any, NamedTuple, Protocol, TypeVar
 
 import numpy as np
 import numpy.typing as npt
@@ -256,7 +256,53 @@ class HeldOrientation:
         return np.array(self._rotation, dtype=float), np.zeros(3), np.zeros(3)
 
 
-class SlerpOrientation:
+class _RestToRest:
+    """A rest-to-rest motion from `start` to `goal` over `[t_start, t_start + duration]`.
+
+    Shared by `SlerpOrientation` (rotations) and `LineTrajectory` (points): the stored ends,
+    the timing and its quintic `s(t)`.
+    """
+
+    _start: np.ndarray
+    _goal: np.ndarray
+    _duration: float
+    _t_start: float
+
+    def _set_timing(self, duration: float, t_start: float) -> None:
+        self._duration = _positive_scalar(duration, "duration", "[s]")
+        self._t_start = _finite_scalar(t_start, "t_start")
+
+    @property
+    def start(self) -> np.ndarray:
+        """A copy of the start: a point `(3,)` [m] or a rotation `(3, 3)`."""
+        return np.array(self._start, dtype=float)
+
+    @property
+    def goal(self) -> np.ndarray:
+        """A copy of the goal: a point `(3,)` [m] or a rotation `(3, 3)`."""
+        return np.array(self._goal, dtype=float)
+
+    @property
+    def duration(self) -> float:
+        """Length of the motion [s]."""
+        return self._duration
+
+    @property
+    def t_start(self) -> float:
+        """Time at which the motion starts [s]."""
+        return self._t_start
+
+    @property
+    def t_end(self) -> float:
+        """Time after which the motion stays at `goal` [s]: `t_start + duration`."""
+        return self._t_start + self._duration
+
+    def _timing(self, t: float) -> tuple[float, float, float]:
+        """`(s, ṡ, s̈)` of the quintic at time `t` (checked finite)."""
+        return _quintic(check_time(t), self._t_start, self._duration)
+
+
+class SlerpOrientation(_RestToRest):
     """A rest-to-rest geodesic rotation from `start` to `goal` with quintic timing.
 
     `R(t) = R0 · Exp(s(t) φ)` with `φ = log3(R0ᵀ R1)` (a fixed axis in the start frame),
@@ -286,30 +332,9 @@ class SlerpOrientation:
     ) -> None:
         self._start = _rotation(start, "start")
         self._goal = _rotation(goal, "goal")
-        self._duration = _positive_scalar(duration, "duration", "[s]")
-        self._t_start = _finite_scalar(t_start, "t_start")
+        self._set_timing(duration, t_start)
         self._phi = np.asarray(pin.log3(self._start.T @ self._goal), dtype=float)
         self._axis_world = np.asarray(self._start @ self._phi, dtype=float)
-
-    @property
-    def start(self) -> np.ndarray:
-        """A copy of the start rotation `R0`, shape `(3, 3)`."""
-        return np.array(self._start, dtype=float)
-
-    @property
-    def goal(self) -> np.ndarray:
-        """A copy of the goal rotation `R1`, shape `(3, 3)`."""
-        return np.array(self._goal, dtype=float)
-
-    @property
-    def duration(self) -> float:
-        """Length of the rotation [s]."""
-        return self._duration
-
-    @property
-    def t_start(self) -> float:
-        """Time at which the rotation starts [s]."""
-        return self._t_start
 
     @property
     def angle(self) -> float:
@@ -329,8 +354,7 @@ class SlerpOrientation:
         Raises:
             InputError: if `t` is not finite.
         """
-        t = check_time(t)
-        s, ds, dds = _quintic(t, self._t_start, self._duration)
+        s, ds, dds = self._timing(t)
         R = np.asarray(self._start @ pin.exp3(s * self._phi), dtype=float)
         return R, ds * self._axis_world, dds * self._axis_world
 
@@ -457,7 +481,7 @@ class CartesianTrajectory(abc.ABC):
         return CartesianReference(pose, np.concatenate([dp, w]), np.concatenate([ddp, dw]))
 
 
-class LineTrajectory(CartesianTrajectory):
+class LineTrajectory(_RestToRest, CartesianTrajectory):
     """A rest-to-rest straight line from `start` to `goal` with quintic timing.
 
     `p(t) = start + s(τ) (goal − start)` with `τ = clip((t − t_start) / duration, 0, 1)` and
@@ -488,8 +512,7 @@ class LineTrajectory(CartesianTrajectory):
         super().__init__(orientation)
         self._start = _point(start, "start")
         self._goal = _point(goal, "goal")
-        self._duration = _positive_scalar(duration, "duration", "[s]")
-        self._t_start = _finite_scalar(t_start, "t_start")
+        self._set_timing(duration, t_start)
         self._delta = self._goal - self._start
 
     @classmethod
@@ -530,31 +553,6 @@ class LineTrajectory(CartesianTrajectory):
         goal = p0 + _point(displacement, "displacement")
         return cls(p0, goal, duration, orientation, t_start)
 
-    @property
-    def start(self) -> np.ndarray:
-        """A copy of the start point, shape `(3,)` [m]."""
-        return np.array(self._start, dtype=float)
-
-    @property
-    def goal(self) -> np.ndarray:
-        """A copy of the goal point, shape `(3,)` [m]."""
-        return np.array(self._goal, dtype=float)
-
-    @property
-    def duration(self) -> float:
-        """Length of the motion [s]."""
-        return self._duration
-
-    @property
-    def t_start(self) -> float:
-        """Time at which the motion starts [s]."""
-        return self._t_start
-
-    @property
-    def t_end(self) -> float:
-        """Time after which the position stays at `goal` [s]: `t_start + duration`."""
-        return self._t_start + self._duration
-
     def position(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Point on the line and its derivatives at time `t`.
 
@@ -567,29 +565,91 @@ class LineTrajectory(CartesianTrajectory):
         Raises:
             InputError: if `t` is not finite.
         """
-        t = check_time(t)
-        s, ds, dds = _quintic(t, self._t_start, self._duration)
+        s, ds, dds = self._timing(t)
         d = self._delta
         return self._start + s * d, ds * d, dds * d
 
 
+_XY = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0))
+_Curve = TypeVar("_Curve", bound="_PlanarPeriodic")
+
+
 class _PlanarPeriodic(CartesianTrajectory):
-    """Shared parts of periodic curves in a plane `(u, w)` at angle `θ = 2π f t + phase`."""
+    """Periodic curves of one length scale in a plane `(u, w)`, at angle `θ = 2π f t + phase`.
+
+    A subclass names its scale (`_SCALE`: "radius", "size"), says where the centre is
+    relative to the start point (`_center_from_start`) and gives the curve (`_curve`); the
+    constructor, the validation, `from_pose` and `position` are shared.
+
+    Args:
+        center: Center `c`, shape `(3,)` [m], world coordinates.
+        scale: The curve's length scale (the subclass's `_SCALE`), positive [m].
+        frequency: Periods per second `f`, positive [Hz].
+        orientation: Orientation profile (see `CartesianTrajectory`).
+        axes: Two orthonormal vectors `(u, w)` spanning the plane, shape `(2, 3)`; orthonormal
+            within 1e-9 (they are re-orthonormalized).
+        phase: Angle `θ` at `t = 0` [rad].
+
+    Raises:
+        ConfigurationError: on a wrong shape, a non-finite value, a non-positive scale or
+            frequency, axes that are not orthonormal, or an invalid orientation.
+    """
+
+    _SCALE = "scale"
 
     def __init__(
         self,
         center: npt.ArrayLike,
+        scale: float,
         frequency: float,
         orientation: OrientationProfile | npt.ArrayLike | None,
-        axes: npt.ArrayLike,
-        phase: float,
+        axes: npt.ArrayLike = _XY,
+        phase: float = 0.0,
     ) -> None:
         super().__init__(orientation)
         self._center = _point(center, "center")
+        self._scale = _positive_scalar(scale, self._SCALE, "[m]")
         self._frequency = _positive_scalar(frequency, "frequency", "[Hz]")
         self._u, self._w = _plane_axes(axes)
         self._phase = _finite_scalar(phase, "phase")
         self._omega = 2.0 * math.pi * self._frequency
+
+    @classmethod
+    def _from_start(
+        cls: type[_Curve],
+        pose: pin.SE3,
+        scale: float,
+        frequency: float,
+        plane: str,
+        orientation: str | OrientationProfile | npt.ArrayLike,
+    ) -> _Curve:
+        """The curve in a world plane that passes through the position of `pose` at `t = 0`.
+
+        Args:
+            pose: Start pose of the frame in the world.
+            scale: The curve's length scale, positive [m].
+            frequency: Periods per second, positive [Hz].
+            plane: "xy", "xz" or "yz": the two world axes `(u, w)`, in that order.
+            orientation: "hold" to hold `pose.rotation`, or an orientation profile.
+
+        Raises:
+            ConfigurationError: on a wrong type or value.
+        """
+        pose = _check_pose(pose)
+        u, w = _plane(plane)
+        a = _positive_scalar(scale, cls._SCALE, "[m]")
+        start = np.asarray(pose.translation, dtype=float)
+        center = cls._center_from_start(start, a, np.asarray(u))
+        return cls(center, a, frequency, _pose_orientation(pose, orientation), (u, w), 0.0)
+
+    @staticmethod
+    def _center_from_start(start: np.ndarray, scale: float, u: np.ndarray) -> np.ndarray:
+        """The center `(3,)` [m] of the curve whose point at `θ = 0` is `start`."""
+        return start
+
+    @abc.abstractmethod
+    def _curve(self, theta: float, dtheta: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """`(p, ṗ, p̈)` at angle `theta` [rad] turning at `dtheta` [rad/s]."""
 
     @property
     def center(self) -> np.ndarray:
@@ -626,83 +686,8 @@ class _PlanarPeriodic(CartesianTrajectory):
         """Length of the motion [s]: `math.inf` (periodic)."""
         return math.inf
 
-    def _angle(self, t: float) -> tuple[float, float]:
-        """`θ(t)` [rad] and `θ̇` [rad/s]."""
-        return self._omega * t + self._phase, self._omega
-
-
-class CircleTrajectory(_PlanarPeriodic):
-    """A circle at constant speed: `p = c + r (cos θ u + sin θ w)`, `θ = 2π f t + phase`.
-
-    The frame origin turns from `u` towards `w` (counter-clockwise about `u × w`).
-
-    Args:
-        center: Center `c`, shape `(3,)` [m], world coordinates.
-        radius: Radius `r`, positive [m].
-        frequency: Revolutions per second `f`, positive [Hz].
-        orientation: Orientation profile (see `CartesianTrajectory`).
-        axes: Two orthonormal vectors `(u, w)` spanning the plane, shape `(2, 3)`; orthonormal
-            within 1e-9 (they are re-orthonormalized).
-        phase: Angle `θ` at `t = 0` [rad].
-
-    Raises:
-        ConfigurationError: on a wrong shape, a non-finite value, a non-positive radius or
-            frequency, axes that are not orthonormal, or an invalid orientation.
-    """
-
-    def __init__(
-        self,
-        center: npt.ArrayLike,
-        radius: float,
-        frequency: float,
-        orientation: OrientationProfile | npt.ArrayLike | None,
-        axes: npt.ArrayLike = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0)),
-        phase: float = 0.0,
-    ) -> None:
-        super().__init__(center, frequency, orientation, axes, phase)
-        self._radius = _positive_scalar(radius, "radius", "[m]")
-
-    @classmethod
-    def from_pose(
-        cls,
-        pose: pin.SE3,
-        radius: float,
-        frequency: float,
-        plane: str = "xy",
-        orientation: str | OrientationProfile | npt.ArrayLike = "hold",
-    ) -> CircleTrajectory:
-        """A circle in a world plane that passes through the position of `pose` at `t = 0`.
-
-        The plane's axes `(u, w)` are the two world axes named by `plane`, in that order; the
-        center is `p0 − r u` and the phase 0, so `p(0) = p0` and the frame starts moving
-        along `+w`.
-
-        Args:
-            pose: Start pose of the frame in the world.
-            radius: Radius, positive [m].
-            frequency: Revolutions per second, positive [Hz].
-            plane: "xy", "xz" or "yz".
-            orientation: "hold" to hold `pose.rotation`, or an orientation profile.
-
-        Returns:
-            The circle trajectory.
-
-        Raises:
-            ConfigurationError: on a wrong type or value.
-        """
-        pose = _check_pose(pose)
-        u, w = _plane(plane)
-        r = _positive_scalar(radius, "radius", "[m]")
-        center = np.asarray(pose.translation, dtype=float) - r * np.asarray(u)
-        return cls(center, r, frequency, _pose_orientation(pose, orientation), (u, w), 0.0)
-
-    @property
-    def radius(self) -> float:
-        """Radius `r` [m]."""
-        return self._radius
-
     def position(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Point on the circle and its derivatives at time `t`.
+        """Point on the curve and its derivatives at time `t`.
 
         Args:
             t: Time [s].
@@ -714,9 +699,57 @@ class CircleTrajectory(_PlanarPeriodic):
             InputError: if `t` is not finite.
         """
         t = check_time(t)
-        theta, dtheta = self._angle(t)
+        return self._curve(self._omega * t + self._phase, self._omega)
+
+
+class CircleTrajectory(_PlanarPeriodic):
+    """A circle at constant speed: `p = c + r (cos θ u + sin θ w)`, `θ = 2π f t + phase`.
+
+    The frame origin turns from `u` towards `w` (counter-clockwise about `u × w`). Arguments
+    and errors as `_PlanarPeriodic`'s, the scale being the radius `r` [m].
+    """
+
+    _SCALE = "radius"
+
+    def __init__(
+        self,
+        center: npt.ArrayLike,
+        radius: float,
+        frequency: float,
+        orientation: OrientationProfile | npt.ArrayLike | None,
+        axes: npt.ArrayLike = _XY,
+        phase: float = 0.0,
+    ) -> None:
+        super().__init__(center, radius, frequency, orientation, axes, phase)
+
+    @classmethod
+    def from_pose(
+        cls,
+        pose: pin.SE3,
+        radius: float,
+        frequency: float,
+        plane: str = "xy",
+        orientation: str | OrientationProfile | npt.ArrayLike = "hold",
+    ) -> CircleTrajectory:
+        """A circle through the position `p0` of `pose` at `t = 0`, in a world plane.
+
+        The center is `p0 − r u` and the phase 0, so that the frame starts moving along `+w`.
+        Arguments and errors as `_PlanarPeriodic._from_start`'s (`radius` [m] the scale).
+        """
+        return cls._from_start(pose, radius, frequency, plane, orientation)
+
+    @staticmethod
+    def _center_from_start(start: np.ndarray, scale: float, u: np.ndarray) -> np.ndarray:
+        return start - scale * u
+
+    @property
+    def radius(self) -> float:
+        """Radius `r` [m]."""
+        return self._scale
+
+    def _curve(self, theta: float, dtheta: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         c, s = math.cos(theta), math.sin(theta)
-        r, u, w = self._radius, self._u, self._w
+        r, u, w = self._scale, self._u, self._w
         radial = c * u + s * w
         tangent = -s * u + c * w
         return (
@@ -732,20 +765,11 @@ class FigureEightTrajectory(_PlanarPeriodic):
     The curve spans `±a` along `u` and `±a/2` along `w`; it crosses the center at `θ = 0`
     (heading along `(u + w)/√2`) and at `θ = π` (heading along `(−u + w)/√2`), and is
     symmetric about both axes through the center. One figure eight takes one period `1/f`.
-
-    Args:
-        center: Center `c` (the crossing point), shape `(3,)` [m], world coordinates.
-        size: Half width `a` along `u`, positive [m].
-        frequency: Figure eights per second `f`, positive [Hz].
-        orientation: Orientation profile (see `CartesianTrajectory`).
-        axes: Two orthonormal vectors `(u, w)` spanning the plane, shape `(2, 3)`; orthonormal
-            within 1e-9 (they are re-orthonormalized).
-        phase: Angle `θ` at `t = 0` [rad].
-
-    Raises:
-        ConfigurationError: on a wrong shape, a non-finite value, a non-positive size or
-            frequency, axes that are not orthonormal, or an invalid orientation.
+    Arguments and errors as `_PlanarPeriodic`'s, the scale being the half width `a` [m]
+    (`size`), the center `c` the crossing point.
     """
+
+    _SCALE = "size"
 
     def __init__(
         self,
@@ -753,11 +777,10 @@ class FigureEightTrajectory(_PlanarPeriodic):
         size: float,
         frequency: float,
         orientation: OrientationProfile | npt.ArrayLike | None,
-        axes: npt.ArrayLike = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0)),
+        axes: npt.ArrayLike = _XY,
         phase: float = 0.0,
     ) -> None:
-        super().__init__(center, frequency, orientation, axes, phase)
-        self._size = _positive_scalar(size, "size", "[m]")
+        super().__init__(center, size, frequency, orientation, axes, phase)
 
     @classmethod
     def from_pose(
@@ -768,52 +791,25 @@ class FigureEightTrajectory(_PlanarPeriodic):
         plane: str = "xy",
         orientation: str | OrientationProfile | npt.ArrayLike = "hold",
     ) -> FigureEightTrajectory:
-        """A figure eight in a world plane centred on the position of `pose` (`p(0) = p0`).
+        """A figure eight centred on the position of `pose` (`p(0) = p0`), in a world plane.
 
-        Args:
-            pose: Start pose of the frame in the world.
-            size: Half width along the plane's first axis, positive [m].
-            frequency: Figure eights per second, positive [Hz].
-            plane: "xy", "xz" or "yz": the two world axes `(u, w)`, in that order.
-            orientation: "hold" to hold `pose.rotation`, or an orientation profile.
-
-        Returns:
-            The figure-eight trajectory.
-
-        Raises:
-            ConfigurationError: on a wrong type or value.
+        Arguments and errors as `_PlanarPeriodic._from_start`'s (`size` [m] the half width).
         """
-        pose = _check_pose(pose)
-        u, w = _plane(plane)
-        center = np.asarray(pose.translation, dtype=float)
-        return cls(center, size, frequency, _pose_orientation(pose, orientation), (u, w), 0.0)
+        return cls._from_start(pose, size, frequency, plane, orientation)
 
     @property
     def size(self) -> float:
         """Half width `a` along `u` [m]."""
-        return self._size
+        return self._scale
 
-    def position(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Point on the figure eight and its derivatives at time `t`.
-
-        Args:
-            t: Time [s].
-
-        Returns:
-            `(p, ṗ, p̈)`, each of shape `(3,)` [m, m/s, m/s²], in world coordinates.
-
-        Raises:
-            InputError: if `t` is not finite.
-        """
-        t = check_time(t)
-        theta, dth = self._angle(t)
-        a, u, w = self._size, self._u, self._w
+    def _curve(self, theta: float, dtheta: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        a, u, w = self._scale, self._u, self._w
         s1, c1 = math.sin(theta), math.cos(theta)
         s2, c2 = math.sin(2.0 * theta), math.cos(2.0 * theta)
         return (
             self._center + a * (s1 * u + 0.5 * s2 * w),
-            a * dth * (c1 * u + c2 * w),
-            -a * dth * dth * (s1 * u + 2.0 * s2 * w),
+            a * dtheta * (c1 * u + c2 * w),
+            -a * dtheta * dtheta * (s1 * u + 2.0 * s2 * w),
         )
 
 
