@@ -182,4 +182,7 @@ def test_pybullet_iiwa_figure_eight_starts_away_from_the_singularity(tmp_path):
     assert metrics["start"]["source"] == "search"
     assert metrics["start"]["manipulability"] > 0.05
     assert metrics["position_rms_mm"] < 0.1  # 1.15 mm from the stretched neutral pose
-    assert max(metrics["max_abs_torque"]) < 300.0  # no joint at its limit
+    # past the figure-eight's velocity step at t = 0, every torque is far from the 300 N·m
+    # limits (from the neutral pose, gravity alone holds joint 2 at its limit throughout)
+    result = np.load(tmp_path / "result.npz")
+    assert np.abs(result["u"][result["t"] >= 0.1]).max() < 0.5 * 300.0

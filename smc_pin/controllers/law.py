@@ -19,6 +19,9 @@ The arithmetic of a period is one compiled kernel (`_torque_kernel`, see `smc_pi
 class validates the gains, owns the state and hands the kernel its arrays, grouped by size:
 `(6, nv, nv)` matrices, `(_P_ROWS, m)` per-parameter rows, `(_J_ROWS, nv)` per-joint rows and
 scalars, each row named by an index constant below. The public attributes are views of them.
+(Named records were measured instead: numba takes NamedTuples of arrays and scalars, but types
+and unboxes them on every call, about 3.5 µs here, which made a `JointSMC.auto` step on Panda
+29 % slower in one interleaved run of the bench's timing code. The index constants stay.)
 
 Beyond the paper, for sampled control on real arms: `inertia_scaled` gains (`K_d = L K Lᵀ` with
 the model's `M(q) = L Lᵀ`), a `layer_bandwidth` that widens the layer in `y` when the switching

@@ -107,8 +107,9 @@ def start_configuration(
 
     The search draws `samples` configurations uniformly within the joint ranges shrunk by
     `margin` of each range at both ends (seeded: the same start every time), keeps those where
-    gravity needs at most `torque_fraction` of each joint's effort limit (if none does, the
-    least loaded one), and returns the one of largest `manipulability` (of `rows`), refined
+    gravity needs at most `torque_fraction` of each joint's effort limit and no joint nor the
+    frame is lower than the first joint (the arm stays above its mount; if none is, the
+    nearest to that), and returns the one of largest `manipulability` (of `rows`), refined
     by a seeded random local search (steps of 0.2 rad, halved after each round without gain,
     down to 0.0125 rad) under the same constraints.
 
@@ -151,8 +152,14 @@ def start_configuration(
     def score(q: np.ndarray) -> float:
         gravity = pin.computeGeneralizedGravity(model, data, q)
         load = float(np.max(np.abs(gravity[limited]) / effort[limited], initial=0.0))
-        if load > torque_fraction:
-            return -load  # infeasible: the less loaded, the better
+        pin.framesForwardKinematics(model, data, q)
+        lowest = min(
+            min((float(data.oMi[j].translation[2]) for j in range(2, model.njoints)), default=0.0),
+            float(data.oMf[fid].translation[2]),
+        )
+        deficit = max(0.0, float(data.oMi[1].translation[2]) - lowest)
+        if load > torque_fraction or deficit > 0.0:  # infeasible: the nearer, the better
+            return -1e-12 - max(0.0, load - torque_fraction) - deficit
         jac = pin.computeFrameJacobian(model, data, q, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
         values = np.linalg.svd(jac[index], compute_uv=False)
         return float(np.prod(values[: min(len(index), model.nv)]))
