@@ -149,6 +149,10 @@ def test_readme_validation_figures_are_the_tables():
     )
     found = pattern.findall(readme)
     assert len(found) >= 8
+    report = json.loads((DOCS / "validation.json").read_text())
+    runs = re.search(r"(\d+) runs, none diverged", readme)
+    assert runs is not None and int(runs.group(1)) == len(report["cells"])
+    assert all(c["status"] == "ok" for c in report["cells"])
     for chatter, space, arm, engine, sensing, ctrl, shown in found:
         cell = next(
             c for c in cells
