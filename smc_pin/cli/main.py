@@ -7,7 +7,7 @@ import sys
 from collections.abc import Sequence
 
 from smc_pin._version import __version__
-from smc_pin.cli import bench, paper, robots, track
+from smc_pin.cli import bench, paper, robots, run, track
 from smc_pin.errors import SmcPinError
 
 __all__ = ["build_parser", "main"]
@@ -24,6 +24,7 @@ def build_parser() -> argparse.ArgumentParser:
     robots.add_parser(subparsers)
     paper.add_parser(subparsers)
     track.add_parser(subparsers)
+    run.add_parser(subparsers)
     bench.add_parser(subparsers)
     return parser
 

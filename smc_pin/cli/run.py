@@ -1,0 +1,279 @@
+"""`smc-pin run`: track a trajectory on a real robot (or a simulator speaking its protocol)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+import warnings
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from smc_pin.cli.track import parse_axes
+from smc_pin.cli.viewer import add_viewer_arguments, show_run
+from smc_pin.controllers import CartesianSMC, Controller, JointSMC
+from smc_pin.errors import ConfigurationError
+from smc_pin.hardware import FRANKA_DOF, ControlLoop, FrankaInterface, LoopRun, SafetyLimits
+from smc_pin.plots import plot_run, plot_task_run
+from smc_pin.regressor import SlotineLiRegressor
+from smc_pin.robot import Robot, load_robot
+from smc_pin.simulation import task_metrics, tracking_metrics
+from smc_pin.simulation.tracking import CARTESIAN_TRAJECTORIES
+from smc_pin.trajectories import (
+    CartesianTrajectory,
+    CircleTrajectory,
+    FigureEightTrajectory,
+    LineTrajectory,
+    SinusoidTrajectory,
+    frame_pose,
+)
+
+__all__ = ["EXIT_CODES", "add_parser", "load_franka_robot", "run"]
+
+INTERFACES = ("franka",)
+
+EXIT_CODES = {"completed": 0, "violation": 1, "exception": 1, "interface": 1, "sigint": 130}
+
+
+def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Register `run`."""
+    parser = subparsers.add_parser(
+        "run",
+        help="track a trajectory on a real robot through its torque interface, with safety",
+        description=(
+            "Drive a robot (a Franka FR3 or Panda through libfranka, or franky-sim on "
+            "127.0.0.1) with JointSMC.auto or CartesianSMC.auto at the robot's own 1 kHz clock. "
+            "The trajectory starts where the arm is, at rest; a safety layer checks every "
+            "command; any violation, error or Ctrl-C ramps the torque down to a damping-only "
+            "hold and stops. Writes metrics.json, result.npz, timing.npz, figures and "
+            "track.html. See docs/hardware.md first."
+        ),
+    )
+    parser.add_argument("--interface", choices=INTERFACES, default="franka")
+    parser.add_argument("--robot-ip", required=True, help="the robot's FCI address")
+    parser.add_argument(
+        "--realtime",
+        choices=("enforce", "ignore"),
+        default="enforce",
+        help="libfranka's realtime check (a real robot: enforce; franky-sim: ignore)",
+    )
+    parser.add_argument("--robot", required=True, help="the arm's URDF, or a name of `robots`")
+    parser.add_argument("--lock", action="append", default=[], help="a joint to lock (repeat)")
+    parser.add_argument(
+        "--trajectory",
+        choices=("sinusoid", *CARTESIAN_TRAJECTORIES),
+        default="sinusoid",
+        help="sinusoid: every joint; circle, figure8, line: the tool frame (Cartesian)",
+    )
+    parser.add_argument("--frame", default=None, help="Cartesian frame (default: the tool)")
+    parser.add_argument("--mode", choices=("position", "pose"), default="pose")
+    parser.add_argument("--axes", default=None, help="position mode: axes, e.g. xz or 0,2")
+    parser.add_argument("--plane", choices=("xy", "xz", "yz"), default="xy")
+    parser.add_argument("--amplitude", type=float, default=0.3, help="joint amplitude [rad]")
+    parser.add_argument("--radius", type=float, default=0.1, help="Cartesian size [m]")
+    parser.add_argument("--frequency", type=float, default=None, help="[Hz] (0.25 / 0.5)")
+    parser.add_argument("--duration", type=float, default=10.0, help="tracking time [s]")
+    parser.add_argument("--soft-start", type=float, default=1.0, help="zero-velocity start [s]")
+    safety = parser.add_argument_group("safety")
+    safety.add_argument(
+        "--effort-fraction", type=float, default=0.9, help="clip to this share of the limits"
+    )
+    safety.add_argument("--torque-rate", type=float, default=1000.0, help="[N·m/s]")
+    safety.add_argument("--ramp-time", type=float, default=0.2, help="ramp-down time [s]")
+    safety.add_argument(
+        "--position-margin", type=float, default=0.05, help="envelope inside the limits [rad]"
+    )
+    safety.add_argument(
+        "--velocity-fraction", type=float, default=0.8, help="velocity bound / URDF limit"
+    )
+    safety.add_argument(
+        "--envelope", type=float, default=None, help="also keep every joint within ± this of start"
+    )
+    parser.add_argument("--out", type=Path, default=Path("out/run"), help="output folder")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_viewer_arguments(parser, "track.html")
+    parser.set_defaults(func=run)
+
+
+def load_franka_robot(spec: str, locks: list[str], load_geometry: bool = False) -> Robot:
+    """The arm's model for a Franka: the fingers (joints named `*finger*`) are locked.
+
+    Raises:
+        ConfigurationError: if the model does not have 7 joints then.
+    """
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # a mimic finger: it is locked below
+        robot = load_robot(spec, locks, load_geometry=False)
+    if robot.nv > FRANKA_DOF:
+        fingers = [n for n in robot.joint_names if "finger" in n and n not in locks]
+        locks = [*locks, *fingers]
+        robot = load_robot(spec, locks, load_geometry=load_geometry)
+    elif load_geometry:
+        robot = load_robot(spec, locks, load_geometry=True)
+    if robot.nv != FRANKA_DOF:
+        raise ConfigurationError(
+            f"{robot.name} has {robot.nv} joints ({robot.joint_names}); a Franka arm has "
+            f"{FRANKA_DOF}: lock the others with --lock"
+        )
+    return robot
+
+
+def _rounded(values: np.ndarray, scale: float = 1.0) -> list[float]:
+    return [float(v) for v in np.round(np.asarray(values) * scale, 6)]
+
+
+def _build(args: argparse.Namespace, robot: Robot) -> tuple[Controller, Any, dict[str, Any]]:
+    """The controller and the reference, built about the robot's home (the loop moves it)."""
+    q_home = robot.home()
+    regressor = SlotineLiRegressor(robot, "base")
+    if args.trajectory == "sinusoid":
+        frequency = 0.25 if args.frequency is None else args.frequency
+        controller: Controller = JointSMC.auto(regressor, 1e-3, q_ref=q_home)
+        reference: Any = SinusoidTrajectory(q_home, args.amplitude, frequency, model=robot.model)
+        desc = {"space": "joint", "amplitude_rad": args.amplitude, "frequency_hz": frequency}
+        return controller, reference, desc
+    frequency = 0.5 if args.frequency is None else args.frequency
+    frame = robot.end_effector_frame if args.frame is None else args.frame
+    pose = frame_pose(robot, q_home, frame)
+    path: CartesianTrajectory
+    if args.trajectory == "circle":
+        path = CircleTrajectory.from_pose(pose, args.radius, frequency, plane=args.plane)
+    elif args.trajectory == "figure8":
+        path = FigureEightTrajectory.from_pose(pose, args.radius, frequency, plane=args.plane)
+    else:
+        first_axis = np.eye(3)["xyz".index(args.plane[0])]
+        path = LineTrajectory.from_pose(pose, 2.0 * args.radius * first_axis, 1.0 / frequency)
+    controller = CartesianSMC.auto(
+        regressor, frame, args.mode, 1e-3, q_ref=q_home, axes=parse_axes(args.axes)
+    )
+    desc = {
+        "space": "cartesian",
+        "frame": frame,
+        "mode": args.mode,
+        "radius_m": args.radius,
+        "plane": args.plane,
+        "frequency_hz": frequency,
+    }
+    return controller, path, desc
+
+
+def run_metrics(run_: LoopRun, t_after: float) -> dict[str, Any]:
+    """metrics.json's accuracy, timing, safety and stop entries of a run."""
+    tracked = run_.tracking_result()
+    stop = run_.stop
+    out: dict[str, Any] = {
+        "stop": {
+            "kind": stop.kind,
+            "reason": stop.reason,
+            "t_event_s": round(stop.t_event, 6),
+            "t_stopped_s": round(stop.t_stopped, 6),
+            "ramped": stop.ramped,
+            "ramp_time_s": stop.ramp_time,
+        },
+        "timing": run_.timing.summary(),
+        "safety": {
+            "effort_fraction": run_.limits.effort_fraction,
+            "torque_rate_limit": run_.limits.torque_rate,
+            "max_torque_rate": round(run_.max_torque_rate(), 6),
+            "clipped_steps": run_.clipped_steps,
+            "rate_limited_steps": run_.rate_limited_steps,
+        },
+        "tracked_s": round(run_.t_track_end, 6),
+    }
+    window = min(t_after, 0.5 * run_.t_track_end)
+    out["window_start_s"] = window
+    if len(tracked.t) < 4:
+        return out
+    if tracked.x_error.shape[1]:
+        m = task_metrics(tracked, t_start=window)
+        pose = tracked.x_error.shape[1] == 6
+        out.update(
+            position_rms_mm=round(1e3 * m.position_rms, 6),
+            position_max_mm=round(1e3 * m.position_max, 6),
+            orientation_rms_deg=round(math.degrees(m.orientation_rms), 6) if pose else None,
+            max_abs_torque=_rounded(m.max_abs_torque),
+        )
+    else:
+        j = tracking_metrics(tracked, t_start=window)
+        out.update(
+            rms_deg=_rounded(j.rms_error, 180.0 / math.pi),
+            max_deg=_rounded(j.max_error, 180.0 / math.pi),
+            max_abs_torque=_rounded(j.max_abs_torque),
+            torque_variation_per_s=_rounded(j.torque_variation_per_s),
+        )
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    """Connect, track, ramp down, stop; write the log; exit 0 when the run completed."""
+    start = time.perf_counter()
+    robot = load_franka_robot(args.robot, args.lock, load_geometry=not args.no_html)
+    controller, reference, desc = _build(args, robot)
+    limits = SafetyLimits.for_robot(
+        robot,
+        effort_fraction=args.effort_fraction,
+        torque_rate=args.torque_rate,
+        position_margin=args.position_margin,
+        velocity_fraction=args.velocity_fraction,
+        ramp_time=args.ramp_time,
+    )
+    interface = FrankaInterface(args.robot_ip, realtime=args.realtime)
+    controller_name = type(controller).__name__ + ".auto"
+    loop = ControlLoop(
+        interface,
+        controller,
+        reference,
+        args.duration,
+        safety=limits,
+        soft_start=args.soft_start,
+        start_envelope=args.envelope,
+        progress=not args.quiet,
+        info={"robot": robot.name, "controller": controller_name, "trajectory": args.trajectory},
+    )
+    out: Path = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    result_run = loop.run()
+    t_after = 2.0 if desc["space"] == "cartesian" else 3.0
+    metrics: dict[str, Any] = {
+        "robot": robot.name,
+        "interface": args.interface,
+        "robot_ip": args.robot_ip,
+        "realtime": args.realtime,
+        "controller": controller_name,
+        "trajectory": args.trajectory,
+        **desc,
+        "duration_s": args.duration,
+        "control_dt_s": interface.control_period,
+        **run_metrics(result_run, t_after),
+    }
+    (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
+    result = result_run.result
+    result.save(out / "result.npz")
+    result_run.timing.save(out / "timing.npz")
+    if desc["space"] == "cartesian":
+        figures = plot_task_run(result, out, prefix="run", joint_names=robot.joint_names)
+    else:
+        figures = plot_run(result, out, prefix="run", joint_names=robot.joint_names)
+    html = show_run(args, robot, result, out / "track.html") if len(result.t) > 1 else None
+    timing = metrics["timing"]
+    stop = result_run.stop
+    if "rms_deg" in metrics:
+        accuracy = f"worst RMS {max(metrics['rms_deg']):.3f} deg"
+    elif "position_rms_mm" in metrics:
+        accuracy = f"position RMS {metrics['position_rms_mm']:.3f} mm"
+    else:
+        accuracy = "too short for metrics"
+    print(
+        f"{robot.name} {args.trajectory}: {stop.kind} ({stop.reason}) at "
+        f"t = {stop.t_event:.3f} s; {accuracy} (t >= {metrics['window_start_s']:g} s); "
+        f"compute p99 {timing['compute_us_p99']} us, missed ticks {timing['missed_ticks']}, "
+        f"success rate min {timing['control_command_success_rate_min']}"
+    )
+    print(
+        f"wrote {out / 'metrics.json'}, result.npz, timing.npz and {len(figures)} figures to "
+        f"{out}/ in {time.perf_counter() - start:.1f} s" + (f"; animation: {html}" if html else "")
+    )
+    return EXIT_CODES[stop.kind]

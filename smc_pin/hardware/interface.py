@@ -1,0 +1,82 @@
+"""`RobotInterface`: what a control loop needs from a robot, and `JointState`, what it reads.
+
+A robot interface gives the clock: `read()` blocks until the robot's next control tick and
+returns the measured state; `write(tau)` sends the torque to hold until the tick after. The
+loop calls them strictly in turn: read, write, read, write, ... and `stop()` once at the end.
+"""
+
+from __future__ import annotations
+
+import math
+from types import TracebackType
+from typing import NamedTuple, Protocol, runtime_checkable
+
+import numpy as np
+import numpy.typing as npt
+
+from smc_pin.errors import SmcPinError
+
+__all__ = ["HardwareError", "JointState", "RobotInterface"]
+
+
+class HardwareError(SmcPinError, RuntimeError):
+    """A robot could not be reached, or its client library is missing or failed."""
+
+
+class JointState(NamedTuple):
+    """One measured state of the arm.
+
+    Attributes:
+        q: measured configuration `(nq,)` [rad].
+        v: measured velocity `(nv,)` [rad/s].
+        t: the robot's time stamp of the sample [s] (its own clock, not the wall clock).
+        success_rate: the robot's share of commands that arrived in time over its last
+            window (libfranka's `control_command_success_rate`, 1.0 is perfect); NaN when the
+            robot does not report one.
+    """
+
+    q: np.ndarray
+    v: np.ndarray
+    t: float
+    success_rate: float = math.nan
+
+
+@runtime_checkable
+class RobotInterface(Protocol):
+    """A torque-controlled arm driven one control period at a time.
+
+    Use it as a context manager: `__enter__` connects and starts torque control, `__exit__`
+    calls `stop()` if the loop did not.
+
+    Attributes:
+        control_period: the robot's control period [s] (Franka: 1e-3).
+        compensates_gravity: True when the robot adds `g(q)` to the commanded torque itself
+            (Franka does), so the command must exclude it.
+        torque_rate_limit: the largest torque rate the robot accepts [N·m/s] (Franka: 1000),
+            or `math.inf`.
+    """
+
+    control_period: float
+    compensates_gravity: bool
+    torque_rate_limit: float
+
+    def read(self) -> JointState:
+        """Block until the next control tick; the measured state."""
+        ...
+
+    def write(self, tau: npt.ArrayLike) -> None:
+        """Send the joint torque `(nv,)` [N·m] to hold until the next tick."""
+        ...
+
+    def stop(self) -> None:
+        """End torque control (idempotent); the robot's own controller takes over."""
+        ...
+
+    def __enter__(self) -> RobotInterface: ...
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None: ...

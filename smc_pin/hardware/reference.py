@@ -1,0 +1,116 @@
+"""`StartedReference`: a reference moved to start where the arm is, at rest.
+
+The control loop does not know where a real arm stands until it reads it. It wraps the user's
+reference so that
+
+- the reference starts at the measured configuration (joint space: shifted by
+  `q_0 ⊖ q_r(0)`) or at the measured frame pose (task space: translated by `p_0 − p_r(0)`,
+  turned by `R_0 R_r(0)ᵀ`), so there is no jump in position;
+- it starts with zero velocity and acceleration: time runs through a quintic warp `τ(t)` with
+  `τ̇(0) = τ̈(0) = 0` that reaches full speed `τ̇ = 1` at `t = T_blend` and stays there
+  (`τ(t) = t − T_blend/2` after), so derivatives are `ẋ = x'(τ) τ̇`, `ẍ = x''(τ) τ̇² + x'(τ) τ̈`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import pinocchio as pin
+
+from smc_pin.errors import ConfigurationError
+
+__all__ = ["StartedReference", "time_warp"]
+
+Reference = Callable[[float], Sequence[Any]]
+
+
+def time_warp(t: float, blend: float) -> tuple[float, float, float]:
+    """`(τ, τ̇, τ̈)` at `t` [s] for a soft start of `blend` [s] (`blend = 0`: `τ = t`)."""
+    if blend <= 0.0 or t >= blend:
+        return t - 0.5 * blend, 1.0, 0.0
+    if t <= 0.0:
+        return 0.0, 0.0, 0.0
+    x = t / blend
+    x2 = x * x
+    x3 = x2 * x
+    tau = blend * x2 * x2 * (2.5 - 3.0 * x + x2)
+    dtau = x3 * (10.0 - 15.0 * x + 6.0 * x2)
+    ddtau = 30.0 * x2 * (1.0 - x) * (1.0 - x) / blend
+    return tau, dtau, ddtau
+
+
+class StartedReference:
+    """A joint or task reference that starts at the measured state with zero velocity.
+
+    Args:
+        reference: `t ↦ (x_d, ẋ_d, ẍ_d)`: joint `(q_d (nq,), v_d (nv,), a_d (nv,))`, or task
+            `(pose pin.SE3 or point (3,), twist (6,) or (3,), acceleration)` (LOCAL_WORLD_ALIGNED).
+        start: the measured start: a configuration `(nq,)` (joint), a `pin.SE3` or a point
+            `(3,)` (task).
+        blend: the soft-start time `T_blend` [s], ≥ 0.
+        model: joint space: the model, for `pin.difference`/`pin.integrate` (None: plain
+            addition).
+
+    Raises:
+        ConfigurationError: on a negative blend or a start that does not match the reference.
+    """
+
+    def __init__(
+        self,
+        reference: Reference,
+        start: pin.SE3 | npt.ArrayLike,
+        blend: float = 1.0,
+        model: pin.Model | None = None,
+    ) -> None:
+        if not (math.isfinite(blend) and blend >= 0.0):
+            raise ConfigurationError(f"blend must be finite and >= 0 [s], got {blend}")
+        self.reference = reference
+        self.blend = float(blend)
+        self._model = model
+        x0 = reference(0.0)[0]
+        self._rotation: np.ndarray | None = None
+        if isinstance(x0, pin.SE3):
+            p0, R0 = (
+                (np.asarray(start.translation), np.asarray(start.rotation))
+                if isinstance(start, pin.SE3)
+                else (np.asarray(start, dtype=float).reshape(3), np.asarray(x0.rotation))
+            )
+            self._rotation = R0 @ np.asarray(x0.rotation).T
+            self._shift = p0 - np.asarray(x0.translation)
+            self._kind = "pose"
+        else:
+            first = np.asarray(x0, dtype=float)
+            s = np.asarray(start.translation if isinstance(start, pin.SE3) else start, float)
+            if s.shape != first.shape:
+                raise ConfigurationError(
+                    f"start of shape {s.shape} does not match the reference's {first.shape}"
+                )
+            if model is not None and model.nq == first.shape[0]:
+                self._shift = np.asarray(pin.difference(model, first, s))
+                self._kind = "joint"
+            else:
+                self._shift = s - first
+                self._kind = "vector"
+
+    def __call__(self, t: float) -> tuple[Any, np.ndarray, np.ndarray]:
+        """The shifted, warped reference `(x_d, ẋ_d, ẍ_d)` at time `t` [s]."""
+        tau, dtau, ddtau = time_warp(t, self.blend)
+        x, dx, ddx = self.reference(tau)[:3]
+        dx = np.asarray(dx, dtype=float)
+        ddx = np.asarray(ddx, dtype=float)
+        vel = dx * dtau
+        acc = ddx * (dtau * dtau) + dx * ddtau
+        if self._kind == "pose":
+            R = self._rotation
+            assert R is not None
+            pose = pin.SE3(R @ np.asarray(x.rotation), np.asarray(x.translation) + self._shift)
+            vel[3:] = R @ vel[3:]
+            acc[3:] = R @ acc[3:]
+            return pose, vel, acc
+        if self._kind == "joint" and self._model is not None:
+            return np.asarray(pin.integrate(self._model, np.asarray(x), self._shift)), vel, acc
+        return np.asarray(x, dtype=float) + self._shift, vel, acc
