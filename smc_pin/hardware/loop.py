@@ -332,7 +332,6 @@ class ControlLoop:
         model = self._model
         k = 0
         kind, reason, t_event, ramped = "completed", "the duration ran out", 0.0, False
-        bar = tqdm(total=cap - n_ramp, desc="running", unit="cycle", disable=not self.progress)
 
         def record(
             state: JointState,
@@ -381,6 +380,7 @@ class ControlLoop:
             ref_fn = StartedReference(self.reference, start, self.soft_start, model=model)
             ctrl.reset()
             n_track = cap - n_ramp
+            bar = tqdm(total=n_track, desc="running", unit="cycle", disable=not self.progress)
             prev_t, t, ref = 0.0, 0.0, None
             io = False
             try:

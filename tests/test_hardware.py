@@ -1,0 +1,313 @@
+"""The hardware layer without any robot or server: the safety layer, the soft start, and
+`ControlLoop` driving an in-process arm (Pinocchio forward dynamics) through `RobotInterface`.
+
+References are independent of the code under test: closed-form clips and rate bounds, finite
+differences of the warped reference, RNEA for the gravity the loop must remove.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from smc_pin.controllers import JointSMC
+from smc_pin.errors import ConfigurationError, SmcPinError
+from smc_pin.hardware import (
+    ControlLoop,
+    FrankaInterface,
+    HardwareError,
+    JointState,
+    RobotInterface,
+    SafetyLayer,
+    SafetyLimits,
+    SafetyViolationError,
+    StartedReference,
+    time_warp,
+)
+from smc_pin.trajectories import SinusoidTrajectory
+from tests.conftest import cached_robot
+
+NV = 3
+
+
+def limits(**kw: Any) -> SafetyLimits:
+    base: dict[str, Any] = {
+        "effort_limit": np.array([80.0, 40.0, 10.0]),
+        "q_lower": np.full(NV, -1.0),
+        "q_upper": np.full(NV, 1.0),
+        "v_max": np.full(NV, 2.0),
+        "hold_damping": np.full(NV, 3.0),
+        "effort_fraction": 0.5,
+        "torque_rate": 1000.0,
+        "ramp_time": 0.2,
+    }
+    base.update(kw)
+    return SafetyLimits(**base)
+
+
+# --- the safety layer on its own ----------------------------------------------------------
+def test_non_finite_torque_is_rejected_and_nothing_changes() -> None:
+    layer = SafetyLayer(limits(), 1e-3)
+    layer.command([0.5, 0.5, 0.5])
+    for bad in ([np.nan, 0.0, 0.0], [0.0, np.inf, 0.0], [0.0, 0.0, -np.inf]):
+        with pytest.raises(SafetyViolationError, match="non-finite torque"):
+            layer.command(bad)
+        np.testing.assert_array_equal(layer.last, [0.5, 0.5, 0.5])
+    with pytest.raises(SafetyViolationError, match="shape"):
+        layer.command([1.0, 2.0])
+    assert issubclass(SafetyViolationError, SmcPinError)
+
+
+def test_out_of_limit_torques_are_clipped_to_the_fraction() -> None:
+    layer = SafetyLayer(limits(torque_rate=math.inf), 1e-3)
+    out = layer.command([100.0, -100.0, 3.0])
+    np.testing.assert_array_equal(out, [40.0, -20.0, 3.0])  # 0.5 · (80, 40, 10)
+    assert layer.clipped_steps == 1 and layer.rate_limited_steps == 0
+    layer.command([1.0, 1.0, 1.0])
+    assert layer.clipped_steps == 1
+
+
+def test_rate_limit_bounds_every_step_and_reaches_the_target() -> None:
+    layer = SafetyLayer(limits(), 1e-3)  # 1000 N·m/s at 1 kHz: 1 N·m per step
+    target = np.array([30.0, -12.5, 0.4])
+    sent = [layer.command(target) for _ in range(40)]
+    steps = np.abs(np.diff(np.vstack([np.zeros(NV), *sent]), axis=0))
+    assert steps.max() <= 1.0 + 1e-12
+    np.testing.assert_allclose(sent[0], [1.0, -1.0, 0.4])
+    np.testing.assert_allclose(sent[12], [13.0, -12.5, 0.4])
+    np.testing.assert_allclose(sent[-1], target)
+    assert layer.rate_limited_steps == 29  # the 30th step is exactly 1 N·m
+
+
+def test_envelope_position_velocity_and_non_finite_state() -> None:
+    layer = SafetyLayer(limits(), 1e-3)
+    layer.check_state(np.zeros(NV), np.ones(NV))
+    with pytest.raises(SafetyViolationError, match=r"position envelope: q\[1\]"):
+        layer.check_state(np.array([0.0, 1.01, 0.0]), np.zeros(NV))
+    with pytest.raises(SafetyViolationError, match=r"position envelope: q\[2\] = -1.2"):
+        layer.check_state(np.array([0.0, 0.0, -1.2]), np.zeros(NV))
+    with pytest.raises(SafetyViolationError, match=r"velocity envelope: \|v\[0\]\| = 2.5"):
+        layer.check_state(np.zeros(NV), np.array([-2.5, 0.0, 0.0]))
+    with pytest.raises(SafetyViolationError, match="non-finite measured state"):
+        layer.check_state(np.array([0.0, np.nan, 0.0]), np.zeros(NV))
+
+
+def test_ramp_goes_to_the_hold_within_the_rate_limit() -> None:
+    layer = SafetyLayer(limits(), 1e-3)
+    layer.reset([20.0, -15.0, 4.0])
+    start = layer.last
+    hold = np.array([-0.3, 0.2, np.nan])  # a NaN in the hold becomes 0
+    n = 200
+    sent = [layer.ramp(start, hold, 1.0 - (j + 1) / n) for j in range(n)]
+    assert np.abs(np.diff(np.vstack([start, *sent]), axis=0)).max() <= 1.0 + 1e-12
+    np.testing.assert_allclose(sent[-1], [-0.3, 0.2, 0.0])
+
+
+def test_limits_validation_and_for_robot() -> None:
+    with pytest.raises(ConfigurationError, match="effort_fraction"):
+        limits(effort_fraction=1.5)
+    with pytest.raises(ConfigurationError, match="ramp_time"):
+        limits(ramp_time=0.01)  # 0.5 · 80 N·m at 1000 N·m/s needs 0.04 s
+    with pytest.raises(ConfigurationError, match="empty"):
+        limits(q_lower=np.array([0.0, 0.0, 2.0]))
+    with pytest.raises(ConfigurationError, match="torque_rate"):
+        limits(torque_rate=0.0)
+    panda = cached_robot("panda")
+    lim = SafetyLimits.for_robot(panda, position_margin=0.1, velocity_fraction=0.5)
+    np.testing.assert_allclose(lim.q_lower, panda.lower_position_limit + 0.1)
+    np.testing.assert_allclose(lim.q_upper, panda.upper_position_limit - 0.1)
+    np.testing.assert_allclose(lim.v_max, 0.5 * panda.velocity_limit)
+    np.testing.assert_allclose(lim.torque_clip, 0.9 * panda.effort_limit)
+    M = pin.crba(panda.model, panda.model.createData(), panda.home())
+    np.testing.assert_allclose(lim.hold_damping, 10.0 * np.diag(M))
+    tight = lim.with_envelope_around(panda.home(), 0.05)
+    assert np.all(tight.q_upper - tight.q_lower <= 0.1 + 1e-12)
+    with pytest.raises(ConfigurationError, match="half width"):
+        lim.with_envelope_around(panda.home(), 0.0)
+
+
+# --- the soft start ---------------------------------------------------------------------------
+def test_time_warp_derivatives_and_continuity() -> None:
+    T = 0.8
+    for t in np.linspace(0.01, 1.2, 37):
+        _, dtau, ddtau = time_warp(t, T)
+        h = 1e-6
+        assert dtau == pytest.approx((time_warp(t + h, T)[0] - time_warp(t - h, T)[0]) / (2 * h))
+        assert ddtau == pytest.approx(
+            (time_warp(t + h, T)[1] - time_warp(t - h, T)[1]) / (2 * h), abs=1e-6
+        )
+    assert time_warp(0.0, T) == (0.0, 0.0, 0.0)
+    assert time_warp(T, T) == pytest.approx((0.5 * T, 1.0, 0.0))
+    assert time_warp(3.0, 0.0) == (3.0, 1.0, 0.0)
+
+
+def test_started_reference_starts_at_the_measured_state_at_rest() -> None:
+    robot = cached_robot("panda")
+    center = robot.home()
+    traj = SinusoidTrajectory(center, 0.3, 0.25, model=robot.model)
+    q0 = center + np.linspace(-0.05, 0.05, robot.nq)
+    ref = StartedReference(traj, q0, blend=1.0, model=robot.model)
+    q_d, v_d, a_d = ref(0.0)
+    np.testing.assert_allclose(q_d, q0, atol=1e-15)
+    np.testing.assert_array_equal(v_d, 0.0)
+    np.testing.assert_array_equal(a_d, 0.0)
+    h = 1e-5
+    for t in (0.3, 0.99, 2.7):  # v_d and a_d are the derivatives of q_d
+        qp, vp, _ = ref(t + h)
+        qm, vm, _ = ref(t - h)
+        np.testing.assert_allclose(ref(t)[1], (qp - qm) / (2 * h), atol=1e-7)
+        np.testing.assert_allclose(ref(t)[2], (vp - vm) / (2 * h), atol=1e-5)
+    # after the blend: the user's trajectory, shifted, half a blend late
+    np.testing.assert_allclose(ref(2.5)[0], traj(2.0)[0] + (q0 - center), atol=1e-12)
+
+
+# --- ControlLoop on an in-process arm ----------------------------------------------------
+class SimulatedArm:
+    """A `RobotInterface` over Pinocchio forward dynamics; adds gravity itself, like Franka."""
+
+    control_period = 1e-3
+    compensates_gravity = True
+    torque_rate_limit = 1000.0
+
+    def __init__(self, robot: Any, q0: np.ndarray, fail_read_at: int | None = None,
+                 sigint_at: int | None = None) -> None:  # fmt: skip
+        self.model = robot.model
+        self.data = robot.model.createData()
+        self.q, self.v = q0.copy(), np.zeros(robot.nv)
+        self.t = 0.0
+        self.tau: np.ndarray | None = None
+        self.sent: list[np.ndarray] = []
+        self.reads = 0
+        self.stops = 0
+        self.entered = 0
+        self.fail_read_at = fail_read_at
+        self.sigint_at = sigint_at
+
+    def __enter__(self) -> SimulatedArm:
+        self.entered += 1
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+    def read(self) -> JointState:
+        if self.tau is not None:
+            g = pin.computeGeneralizedGravity(self.model, self.data, self.q).copy()
+            for _ in range(10):  # semi-implicit Euler at 10 kHz, torque held
+                a = pin.aba(self.model, self.data, self.q, self.v, self.tau + g)
+                self.v = self.v + 1e-4 * a
+                self.q = pin.integrate(self.model, self.q, 1e-4 * self.v)
+            self.t += self.control_period
+            self.tau = None
+        self.reads += 1
+        if self.fail_read_at is not None and self.reads == self.fail_read_at:
+            raise HardwareError("connection lost")
+        if self.sigint_at is not None and self.reads == self.sigint_at:
+            os.kill(os.getpid(), signal.SIGINT)
+        return JointState(self.q.copy(), self.v.copy(), self.t, 1.0)
+
+    def write(self, tau: Any) -> None:
+        assert self.tau is None, "two writes without a read"
+        self.tau = np.array(tau, dtype=float)
+        self.sent.append(self.tau.copy())
+
+    def stop(self) -> None:
+        self.stops += 1
+
+
+@pytest.fixture(scope="module")
+def two_link() -> Any:
+    robot = cached_robot("su_leung_2link")
+    q0 = np.array([-1.2, 0.3])
+    controller = JointSMC.auto(robot, 1e-3, q_ref=q0)
+    reference = SinusoidTrajectory(q0 + 0.2, 0.3, 0.5, model=robot.model)
+    return robot, q0, controller, reference
+
+
+def test_loop_tracks_removes_gravity_ramps_and_stops(two_link: Any) -> None:
+    robot, q0, controller, reference = two_link
+    arm = SimulatedArm(robot, q0)
+    assert isinstance(arm, RobotInterface)
+    run = ControlLoop(arm, controller, reference, 2.0, soft_start=0.5).run()
+    assert run.stop.kind == "completed" and run.stop.ramped
+    assert arm.stops >= 1 and arm.entered == 1
+    n_ramp = round(run.limits.ramp_time / 1e-3)
+    assert np.count_nonzero(run.timing.phase == 1) == n_ramp
+    res = run.result
+    assert len(res.t) == 2001 + n_ramp
+    np.testing.assert_allclose(np.diff(res.t), 1e-3, atol=1e-12)
+    np.testing.assert_allclose(res.q_d[0], q0, atol=1e-12)  # no jump: starts where the arm is
+    np.testing.assert_array_equal(res.v_d[0], 0.0)
+    # the command excludes the model gravity (RNEA at rest) during tracking
+    track = run.timing.phase == 0
+    g = np.array([pin.rnea(robot.model, robot.data, q, np.zeros(2), np.zeros(2)) for q in res.q])
+    np.testing.assert_allclose(run.timing.tau_sent[track], (res.u - g)[track], atol=1e-9)
+    np.testing.assert_allclose(np.vstack(arm.sent), run.timing.tau_sent)
+    assert run.max_torque_rate() <= 1000.0 * (1 + 1e-9)
+    hold = -run.limits.hold_damping * res.v[-1]
+    np.testing.assert_allclose(run.timing.tau_sent[-1], hold, atol=1e-9)
+    err = np.degrees(np.abs(res.q_error[track][1000:])).max()
+    assert err < 1.0, err
+
+
+def test_loop_forced_violation_ramps_within_the_stated_time(two_link: Any) -> None:
+    robot, q0, controller, reference = two_link
+    arm = SimulatedArm(robot, q0)
+    run = ControlLoop(arm, controller, reference, 3.0, start_envelope=0.1).run()
+    assert run.stop.kind == "violation" and "position envelope" in run.stop.reason
+    assert run.stop.ramped
+    assert run.stop.t_stopped - run.stop.t_event == pytest.approx(run.limits.ramp_time - 1e-3)
+    assert run.max_torque_rate() <= 1000.0 * (1 + 1e-9)
+    assert arm.stops >= 1
+
+
+def test_loop_controller_exception_and_interface_failure(two_link: Any) -> None:
+    robot, q0, controller, reference = two_link
+
+    class Failing(JointSMC):
+        calls = 0
+
+        def step(self, *args: Any, **kw: Any) -> np.ndarray:
+            Failing.calls += 1
+            if Failing.calls == 300:
+                raise FloatingPointError("boom")
+            return super().step(*args, **kw)
+
+    failing = Failing.auto(robot, 1e-3, q_ref=q0)
+    arm = SimulatedArm(robot, q0)
+    run = ControlLoop(arm, failing, reference, 2.0).run()
+    assert run.stop.kind == "exception" and "boom" in run.stop.reason and run.stop.ramped
+    assert arm.stops >= 1
+    arm = SimulatedArm(robot, q0, fail_read_at=100)
+    run = ControlLoop(arm, controller, reference, 2.0).run()
+    assert run.stop.kind == "interface" and not run.stop.ramped
+    assert "connection lost" in run.stop.reason and arm.stops >= 1
+
+
+def test_loop_sigint_ramps_down(two_link: Any) -> None:
+    robot, q0, controller, reference = two_link
+    arm = SimulatedArm(robot, q0, sigint_at=500)
+    previous = signal.getsignal(signal.SIGINT)
+    run = ControlLoop(arm, controller, reference, 2.0).run()
+    assert signal.getsignal(signal.SIGINT) is previous  # restored
+    assert run.stop.kind == "sigint" and run.stop.ramped
+    assert run.stop.t_event == pytest.approx(0.499, abs=2e-3)
+
+
+def test_franka_interface_validates_without_pylibfranka_at_import() -> None:
+    with pytest.raises(ConfigurationError, match="realtime"):
+        FrankaInterface("127.0.0.1", realtime="sometimes")
+    with pytest.raises(ConfigurationError, match="ip"):
+        FrankaInterface("  ")
+    iface = FrankaInterface("127.0.0.1", realtime="ignore")
+    assert iface.compensates_gravity and iface.control_period == 1e-3
+    assert iface.torque_rate_limit == 1000.0 and not iface.connected
+    with pytest.raises(HardwareError, match="before connecting"):
+        iface.read()
+    iface.stop()  # idempotent when not connected

@@ -1,0 +1,233 @@
+"""`smc-pin run` and `ControlLoop` end to end against franky-sim, a MuJoCo FR3 that speaks the
+libfranka protocol, through pylibfranka.
+
+The server is a `franky-sim --simulator mujoco --hostname 127.0.0.1` process started here and
+stopped by its process id; nothing connects anywhere but 127.0.0.1. Skipped, with the reason,
+when pylibfranka, franky-sim or mujoco is missing (`pip install -e ".[franka]"`) or when port
+1337 or 1338 is taken. Accuracy bounds are looser than the 10 s figures of docs/hardware.md:
+these runs are short and the machine is shared.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import importlib.util
+import io
+import json
+import math
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from smc_pin.cli import main
+from smc_pin.controllers import CartesianSMC
+from smc_pin.hardware import ControlLoop, FrankaInterface
+from smc_pin.simulation import SimulationResult, task_metrics
+from smc_pin.trajectories import CircleTrajectory, SinusoidTrajectory, frame_pose
+
+HOST = "127.0.0.1"
+PORTS = (1337, 1338)
+_MISSING = [
+    m for m in ("pylibfranka", "franky_sim", "mujoco") if importlib.util.find_spec(m) is None
+]
+
+pytestmark = pytest.mark.skipif(
+    bool(_MISSING),
+    reason=f"needs {', '.join(_MISSING)}: pip install -e '.[franka]' to run the franky-sim tests",
+)
+
+
+def _taken_port() -> int | None:
+    for port in PORTS:
+        with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+            try:
+                s.bind((HOST, port))
+            except OSError:
+                return port
+    return None
+
+
+def _franky_sim_command() -> list[str]:
+    beside = Path(sys.executable).with_name("franky-sim")
+    exe = str(beside) if beside.exists() else shutil.which("franky-sim")
+    if exe is None:
+        pytest.skip("the franky-sim command is not on PATH")
+    return [exe, "--simulator", "mujoco", "--hostname", HOST]
+
+
+class _Output:
+    """Collects a process's output in a thread, so that reading never blocks the test."""
+
+    def __init__(self, stream: io.TextIOBase) -> None:
+        self.text = ""
+        self._lock = threading.Lock()
+        self._thread = threading.Thread(target=self._pump, args=(stream,), daemon=True)
+        self._thread.start()
+
+    def _pump(self, stream: io.TextIOBase) -> None:
+        for chunk in iter(lambda: stream.read(1), ""):
+            with self._lock:
+                self.text += chunk
+
+    def wait_for(self, needle: str, timeout: float, proc: subprocess.Popen[str]) -> bool:
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            with self._lock:
+                if needle in self.text:
+                    return True
+            if proc.poll() is not None:
+                return False
+            time.sleep(0.05)
+        return False
+
+
+def _stop(proc: subprocess.Popen[str]) -> None:
+    """SIGINT by pid (the server shuts down cleanly), then SIGKILL if it lingers."""
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(timeout=10)
+
+
+@pytest.fixture(scope="module")
+def franky_server() -> Iterator[int]:
+    port = _taken_port()
+    if port is not None:
+        pytest.skip(f"port {port} on {HOST} is taken (another franky-sim?): not starting ours")
+    proc = subprocess.Popen(
+        _franky_sim_command(),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        stdin=subprocess.DEVNULL,
+    )
+    assert proc.stdout is not None
+    out = _Output(proc.stdout)
+    try:
+        if not out.wait_for("Connect to the server", 90.0, proc):
+            pytest.fail(f"franky-sim did not come up:\n{out.text}")
+        yield proc.pid
+    finally:
+        _stop(proc)
+        assert proc.poll() is not None, "franky-sim outlived its test"
+        with pytest.raises(ProcessLookupError):
+            os.kill(proc.pid, 0)
+
+
+@pytest.fixture(scope="module")
+def fr3_urdf() -> str:
+    import franky_sim
+
+    return str(Path(franky_sim.__file__).parent / "assets" / "fr3.urdf")
+
+
+@pytest.fixture(scope="module")
+def fr3(fr3_urdf: str):  # type: ignore[no-untyped-def]
+    from smc_pin.cli.run import load_franka_robot
+
+    return load_franka_robot(fr3_urdf, [])
+
+
+def test_joint_run_through_the_cli(franky_server: int, fr3_urdf: str, tmp_path: Path) -> None:
+    argv = ["run", "--interface", "franka", "--robot-ip", HOST, "--realtime", "ignore"]
+    argv += ["--robot", fr3_urdf, "--trajectory", "sinusoid", "--amplitude", "0.3"]
+    argv += ["--frequency", "0.25", "--duration", "4", "--out", str(tmp_path)]
+    argv += ["--quiet", "--no-html"]
+    with contextlib.redirect_stdout(io.StringIO()) as printed:
+        code = main(argv)
+    assert code == 0, printed.getvalue()
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert metrics["stop"]["kind"] == "completed" and metrics["stop"]["ramped"]
+    result = SimulationResult.load(tmp_path / "result.npz")
+    timing = np.load(tmp_path / "timing.npz")
+    track = timing["phase"] == 0
+    t = result.t[track]
+    assert t[-1] >= 4.0 - 1e-9
+    # the robot's clock paces the loop: samples 1 ms apart, hardly a missed tick
+    assert np.median(np.diff(t)) == pytest.approx(1e-3)
+    assert metrics["timing"]["missed_ticks"] <= 0.02 * len(t)
+    assert metrics["timing"]["control_command_success_rate_min"] >= 0.999
+    # the worst-joint RMS after 2 s, recomputed from result.npz
+    window = t >= metrics["window_start_s"] - 1e-12
+    rms = np.sqrt(np.mean(result.q_error[track][window] ** 2, axis=0))
+    np.testing.assert_allclose(np.degrees(rms), metrics["rms_deg"], atol=1e-5)
+    assert np.degrees(rms).max() <= 0.5, np.degrees(rms)
+    # the sent torque never changed faster than 1000 N·m/s, from the zero before the start
+    sent = np.vstack([np.zeros(7), timing["tau_sent"]])
+    assert np.abs(np.diff(sent, axis=0)).max() <= 1.0 + 1e-9
+    assert metrics["safety"]["max_torque_rate"] <= 1000.0 + 1e-6
+
+
+def test_cartesian_circle(franky_server: int, fr3) -> None:  # type: ignore[no-untyped-def]
+    q_home = fr3.home()
+    frame = fr3.end_effector_frame
+    controller = CartesianSMC.auto(fr3, frame, "pose", 1e-3, q_ref=q_home)
+    circle = CircleTrajectory.from_pose(frame_pose(fr3, q_home, frame), 0.1, 0.5, plane="xy")
+    run = ControlLoop(FrankaInterface(HOST, "ignore"), controller, circle, 3.0).run()
+    assert run.stop.kind == "completed", run.stop
+    tracked = run.tracking_result()
+    m = task_metrics(tracked, t_start=1.5)
+    assert m.position_rms <= 1e-3, m.position_rms
+    # the path really is the 10 cm circle (its diameter along x after the soft start)
+    x = tracked.x[tracked.t >= 1.5]
+    assert np.ptp(x[:, 0]) > 0.15
+    assert run.max_torque_rate() <= 1000.0 * (1 + 1e-9)
+
+
+def test_forced_violation_ramps_down_and_stops(franky_server: int, fr3) -> None:  # type: ignore[no-untyped-def]
+    from smc_pin.controllers import JointSMC
+
+    q_home = fr3.home()
+    controller = JointSMC.auto(fr3, 1e-3, q_ref=q_home)
+    reference = SinusoidTrajectory(q_home, 0.3, 0.25, model=fr3.model)
+    loop = ControlLoop(FrankaInterface(HOST, "ignore"), controller, reference, 4.0,
+                       start_envelope=0.05)  # fmt: skip
+    run = loop.run()
+    stop = run.stop
+    assert stop.kind == "violation" and "position envelope" in stop.reason, stop
+    assert stop.ramped and stop.t_event < 4.0
+    ramp = run.timing.phase == 1
+    assert np.count_nonzero(ramp) == round(stop.ramp_time / 1e-3)
+    # the stated time on the robot's clock (a missed tick may stretch it by a period or two)
+    assert stop.t_stopped - stop.t_event == pytest.approx(stop.ramp_time - 1e-3, abs=3e-3)
+    assert run.max_torque_rate() <= 1000.0 * (1 + 1e-9)
+    hold = -run.limits.hold_damping * run.result.v[-1]
+    np.testing.assert_allclose(run.timing.tau_sent[-1], hold, atol=1e-9)
+
+
+def test_sigint_ramps_down_and_exits(franky_server: int, fr3_urdf: str, tmp_path: Path) -> None:
+    cmd = [sys.executable, "-m", "smc_pin", "run", "--robot-ip", HOST, "--realtime", "ignore"]
+    cmd += ["--robot", fr3_urdf, "--duration", "30", "--out", str(tmp_path), "--no-html"]
+    proc = subprocess.Popen(
+        cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, stdin=subprocess.DEVNULL
+    )
+    assert proc.stdout is not None
+    out = _Output(proc.stdout)
+    try:
+        assert out.wait_for("running", 60.0, proc), out.text
+        time.sleep(1.0)
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(timeout=10)
+    assert proc.returncode == 130, out.text
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert metrics["stop"]["kind"] == "sigint" and metrics["stop"]["ramped"]
+    assert 0.5 < metrics["stop"]["t_event_s"] < 10.0
+    assert metrics["safety"]["max_torque_rate"] <= 1000.0 + 1e-6
+    assert math.isfinite(metrics["timing"]["compute_us_p99"])
