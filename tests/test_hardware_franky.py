@@ -30,13 +30,14 @@ import numpy as np
 import pytest
 
 from smc_pin.cli import main
-from smc_pin.controllers import CartesianSMC
-from smc_pin.hardware import ControlLoop, FrankaInterface
+from smc_pin.controllers import CartesianSMC, JointSMC
+from smc_pin.hardware import ControlLoop, FrankaInterface, MoveTo
 from smc_pin.simulation import SimulationResult, task_metrics
 from smc_pin.trajectories import CircleTrajectory, SinusoidTrajectory, frame_pose
 
 HOST = "127.0.0.1"
 PORTS = (1337, 1338)
+FRANKY_START = np.array([0.0, 0.0, 0.0, -1.57, 0.0, 1.57, 0.785])  # franky-sim's initial q
 _MISSING = [
     m for m in ("pylibfranka", "franky_sim", "mujoco") if importlib.util.find_spec(m) is None
 ]
@@ -141,6 +142,15 @@ def fr3(fr3_urdf: str):  # type: ignore[no-untyped-def]
     return load_franka_robot(fr3_urdf, [])
 
 
+def go_to_start(fr3) -> None:  # type: ignore[no-untyped-def]
+    """Bring the arm back to franky-sim's start (the previous test left it elsewhere)."""
+    controller = JointSMC.auto(fr3, 1e-3, q_ref=FRANKY_START)
+    move = MoveTo(FRANKY_START, 1.0, model=fr3.model)
+    run = ControlLoop(FrankaInterface(HOST, "ignore"), controller, move, 1.3).run()
+    assert run.stop.kind == "completed", run.stop
+    np.testing.assert_allclose(run.result.q[-1], FRANKY_START, atol=0.01)
+
+
 def test_joint_run_through_the_cli(franky_server: int, fr3_urdf: str, tmp_path: Path) -> None:
     argv = ["run", "--interface", "franka", "--robot-ip", HOST, "--realtime", "ignore"]
     argv += ["--robot", fr3_urdf, "--trajectory", "sinusoid", "--amplitude", "0.3"]
@@ -172,6 +182,7 @@ def test_joint_run_through_the_cli(franky_server: int, fr3_urdf: str, tmp_path: 
 
 
 def test_cartesian_circle(franky_server: int, fr3) -> None:  # type: ignore[no-untyped-def]
+    go_to_start(fr3)
     q_home = fr3.home()
     frame = fr3.end_effector_frame
     controller = CartesianSMC.auto(fr3, frame, "pose", 1e-3, q_ref=q_home)
@@ -188,8 +199,7 @@ def test_cartesian_circle(franky_server: int, fr3) -> None:  # type: ignore[no-u
 
 
 def test_forced_violation_ramps_down_and_stops(franky_server: int, fr3) -> None:  # type: ignore[no-untyped-def]
-    from smc_pin.controllers import JointSMC
-
+    go_to_start(fr3)
     q_home = fr3.home()
     controller = JointSMC.auto(fr3, 1e-3, q_ref=q_home)
     reference = SinusoidTrajectory(q_home, 0.3, 0.25, model=fr3.model)

@@ -16,7 +16,14 @@ from smc_pin.cli.track import parse_axes
 from smc_pin.cli.viewer import add_viewer_arguments, show_run
 from smc_pin.controllers import CartesianSMC, Controller, JointSMC
 from smc_pin.errors import ConfigurationError
-from smc_pin.hardware import FRANKA_DOF, ControlLoop, FrankaInterface, LoopRun, SafetyLimits
+from smc_pin.hardware import (
+    FRANKA_DOF,
+    ControlLoop,
+    FrankaInterface,
+    LoopRun,
+    MoveTo,
+    SafetyLimits,
+)
 from smc_pin.plots import plot_run, plot_task_run
 from smc_pin.regressor import SlotineLiRegressor
 from smc_pin.robot import Robot, load_robot
@@ -64,9 +71,15 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     parser.add_argument("--lock", action="append", default=[], help="a joint to lock (repeat)")
     parser.add_argument(
         "--trajectory",
-        choices=("sinusoid", *CARTESIAN_TRAJECTORIES),
+        choices=("sinusoid", "home", *CARTESIAN_TRAJECTORIES),
         default="sinusoid",
-        help="sinusoid: every joint; circle, figure8, line: the tool frame (Cartesian)",
+        help=(
+            "sinusoid: every joint; home: a rest-to-rest move to --goal in 3/4 of --duration; "
+            "circle, figure8, line: the tool frame (Cartesian)"
+        ),
+    )
+    parser.add_argument(
+        "--goal", default=None, help="home: the goal q, comma-separated [rad] (default: home)"
     )
     parser.add_argument("--frame", default=None, help="Cartesian frame (default: the tool)")
     parser.add_argument("--mode", choices=("position", "pose"), default="pose")
@@ -125,10 +138,27 @@ def _rounded(values: np.ndarray, scale: float = 1.0) -> list[float]:
     return [float(v) for v in np.round(np.asarray(values) * scale, 6)]
 
 
+def _parse_goal(text: str, nq: int) -> np.ndarray:
+    try:
+        goal = np.array([float(x) for x in text.replace(" ", "").split(",") if x], dtype=float)
+    except ValueError:
+        raise ConfigurationError(
+            f"--goal takes {nq} comma-separated numbers, got {text!r}"
+        ) from None
+    if goal.shape != (nq,) or not np.all(np.isfinite(goal)):
+        raise ConfigurationError(f"--goal takes {nq} finite comma-separated numbers, got {text!r}")
+    return goal
+
+
 def _build(args: argparse.Namespace, robot: Robot) -> tuple[Controller, Any, dict[str, Any]]:
     """The controller and the reference, built about the robot's home (the loop moves it)."""
     q_home = robot.home()
     regressor = SlotineLiRegressor(robot, "base")
+    if args.trajectory == "home":
+        goal = q_home if args.goal is None else _parse_goal(args.goal, robot.nq)
+        controller_h: Controller = JointSMC.auto(regressor, 1e-3, q_ref=goal)
+        move = MoveTo(goal, 0.75 * args.duration, model=robot.model)
+        return controller_h, move, {"space": "joint", "goal_rad": _rounded(goal)}
     if args.trajectory == "sinusoid":
         frequency = 0.25 if args.frequency is None else args.frequency
         controller: Controller = JointSMC.auto(regressor, 1e-3, q_ref=q_home)

@@ -237,7 +237,9 @@ class ControlLoop:
         controller: a `JointController` (reference `t ↦ (q_d, v_d, a_d)`) or a
             `TaskController` (reference `t ↦ (pose, twist, acceleration)`), on the robot's
             model (same joints, same order).
-        reference: the trajectory; it is moved to start at the measured state.
+        reference: the trajectory; it is moved to start at the measured state
+            (`StartedReference`), or, if it has a `started_at(q0)` method (`MoveTo`), replaced
+            by what that returns for the measured configuration.
         duration: tracking time [s]; the ramp-down follows.
         safety: the limits; default `SafetyLimits.for_robot(controller.robot)` with the
             interface's torque rate limit.
@@ -377,7 +379,12 @@ class ControlLoop:
                 from smc_pin.trajectories import frame_pose
 
                 start = frame_pose(ctrl.robot, state.q, task.frame)
-            ref_fn = StartedReference(self.reference, start, self.soft_start, model=model)
+            started_at = getattr(self.reference, "started_at", None)
+            ref_fn: Reference = (
+                started_at(state.q.copy())
+                if callable(started_at)
+                else StartedReference(self.reference, start, self.soft_start, model=model)
+            )
             ctrl.reset()
             n_track = cap - n_ramp
             bar = tqdm(total=n_track, desc="running", unit="cycle", disable=not self.progress)
@@ -503,7 +510,7 @@ class ControlLoop:
         state: JointState,
         t0: float,
         prev_t: float,
-        ref_fn: StartedReference,
+        ref_fn: Reference,
         n_ramp: int,
         damping: np.ndarray,
         compensate: bool,

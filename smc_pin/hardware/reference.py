@@ -22,8 +22,9 @@ import numpy.typing as npt
 import pinocchio as pin
 
 from smc_pin.errors import ConfigurationError
+from smc_pin.trajectories import QuinticTrajectory
 
-__all__ = ["StartedReference", "time_warp"]
+__all__ = ["MoveTo", "StartedReference", "time_warp"]
 
 Reference = Callable[[float], Sequence[Any]]
 
@@ -114,3 +115,36 @@ class StartedReference:
         if self._kind == "joint" and self._model is not None:
             return np.asarray(pin.integrate(self._model, np.asarray(x), self._shift)), vel, acc
         return np.asarray(x, dtype=float) + self._shift, vel, acc
+
+
+class MoveTo:
+    """A rest-to-rest move from wherever the arm is to `q_goal`, then held there.
+
+    The control loop calls `started_at(q0)` with the measured configuration (instead of
+    shifting the reference): the move is the `QuinticTrajectory` from `q0` to `q_goal` in
+    `duration`, with zero velocity and acceleration at both ends. Use it to bring an arm to a
+    known start before a run.
+
+    Args:
+        q_goal: the goal configuration `(nq,)` [rad].
+        duration: the length of the move [s], > 0.
+        model: the model (`pin.difference`; None: plain subtraction).
+
+    Raises:
+        ConfigurationError: on a wrong shape, a non-finite value or a non-positive duration.
+    """
+
+    def __init__(self, q_goal: npt.ArrayLike, duration: float, model: pin.Model | None = None):
+        self.q_goal = np.array(q_goal, dtype=float)
+        self.duration = float(duration)
+        self.model = model
+        self._hold = QuinticTrajectory(self.q_goal, self.q_goal, self.duration, model=model)
+
+    def started_at(self, q0: npt.ArrayLike) -> QuinticTrajectory:
+        """The move from the measured `q0` `(nq,)`."""
+        return QuinticTrajectory(q0, self.q_goal, self.duration, model=self.model)
+
+    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Holding the goal (the move itself needs the start: `started_at`)."""
+        ref = self._hold(t)
+        return ref[0], ref[1], ref[2]
