@@ -311,3 +311,14 @@ def test_franka_interface_validates_without_pylibfranka_at_import() -> None:
     with pytest.raises(HardwareError, match="before connecting"):
         iface.read()
     iface.stop()  # idempotent when not connected
+
+
+def test_importing_the_hardware_layer_does_not_import_pylibfranka() -> None:
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, smc_pin.hardware, smc_pin.cli.run\n"
+        "assert 'pylibfranka' not in sys.modules and 'franky_sim' not in sys.modules\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=120)

@@ -440,7 +440,10 @@ class ControlLoop:
                     record,
                     reason,
                 )
-            iface.stop()
+            try:
+                iface.stop()
+            except Exception as exc:  # report it with the run rather than lose the log
+                reason = f"{reason}; stop() failed: {type(exc).__name__}: {exc}"
         stop = StopReport(
             kind,
             reason,
