@@ -284,6 +284,22 @@ def test_loop_controller_exception_and_interface_failure(two_link: Any) -> None:
     run = ControlLoop(arm, failing, reference, 2.0).run()
     assert run.stop.kind == "exception" and "boom" in run.stop.reason and run.stop.ramped
     assert arm.stops >= 1
+
+    class FailsAfterWrite(JointSMC):  # the log's read of `s` fails after the write
+        reads = 0
+
+        @property
+        def s(self) -> np.ndarray:
+            FailsAfterWrite.reads += 1
+            if FailsAfterWrite.reads == 200:
+                raise RuntimeError("log failed")
+            return super().s
+
+    late = FailsAfterWrite.auto(robot, 1e-3, q_ref=q0)
+    arm = SimulatedArm(robot, q0)  # asserts read, write, read, write... throughout
+    run = ControlLoop(arm, late, reference, 2.0).run()
+    assert run.stop.kind == "exception" and "log failed" in run.stop.reason, run.stop
+    assert run.stop.ramped and len(arm.sent) == arm.reads
     arm = SimulatedArm(robot, q0, fail_read_at=100)
     run = ControlLoop(arm, controller, reference, 2.0).run()
     assert run.stop.kind == "interface" and not run.stop.ramped

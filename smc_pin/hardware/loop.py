@@ -390,6 +390,8 @@ class ControlLoop:
             bar = tqdm(total=n_track, desc="running", unit="cycle", disable=not self.progress)
             prev_t, t, ref = 0.0, 0.0, None
             io = False
+            pending = True  # the state in hand has not been answered by a write yet
+            t_end = self.duration + 0.5 * dt
             try:
                 while True:
                     tick = time.perf_counter()
@@ -397,7 +399,7 @@ class ControlLoop:
                     if sigint.raised:
                         kind, reason = "sigint", "Ctrl-C (SIGINT)"
                         break
-                    if k >= n_track:
+                    if k >= n_track or t > t_end:
                         break
                     layer.check_state(state.q, state.v)
                     ref = ref_fn(t)
@@ -407,14 +409,14 @@ class ControlLoop:
                     compute = time.perf_counter() - tick
                     io = True
                     iface.write(sent)
-                    io = False
+                    io = pending = False
                     record(state, t, prev_t, ref, u, sent, compute, _TRACK)
                     if k % 250 == 0:
                         bar.update(250)
                     prev_t = t
                     io = True
                     state = iface.read()
-                    io = False
+                    io, pending = False, True
             except SafetyViolationError as exc:
                 kind, reason = "violation", str(exc)
             except KeyboardInterrupt:
@@ -431,6 +433,7 @@ class ControlLoop:
                     iface,
                     layer,
                     state,
+                    pending,
                     t0,
                     prev_t,
                     ref_fn,
@@ -511,6 +514,7 @@ class ControlLoop:
         iface: RobotInterface,
         layer: SafetyLayer,
         state: JointState,
+        pending: bool,
         t0: float,
         prev_t: float,
         ref_fn: Reference,
@@ -522,11 +526,14 @@ class ControlLoop:
     ) -> tuple[bool, str]:
         """Ramp from the last sent torque to the damping-only hold over `n_ramp` ticks.
 
-        The state in hand has been read but not answered: the first ramp command answers it.
-        Returns whether the ramp ran to its end, and the reason (extended on a failure).
+        If the state in hand has been read but not answered (`pending`), the first ramp command
+        answers it; else a fresh state is read first. Returns whether the ramp ran to its end,
+        and the reason (extended on a failure).
         """
         start = layer.last
         try:
+            if not pending:
+                state = iface.read()
             for j in range(n_ramp):
                 tick = time.perf_counter()
                 t = state.t - t0
