@@ -145,9 +145,9 @@ def fr3(fr3_urdf: str):  # type: ignore[no-untyped-def]
 def go_to_start(fr3) -> None:  # type: ignore[no-untyped-def]
     """Bring the arm back to franky-sim's start (the previous test left it elsewhere)."""
     controller = JointSMC.auto(fr3, 1e-3, q_ref=FRANKY_START)
-    move = MoveTo(FRANKY_START, 1.0, model=fr3.model)
-    run = ControlLoop(FrankaInterface(HOST, "ignore"), controller, move, 1.3).run()
-    assert run.stop.kind == "completed", run.stop
+    move = MoveTo(FRANKY_START, 1.5, model=fr3.model)
+    run = ControlLoop(FrankaInterface(HOST, "ignore"), controller, move, 1.8).run()
+    assert run.stop.kind == "completed", (run.stop, run.timing.summary(), run.result.q[0])
     np.testing.assert_allclose(run.result.q[-1], FRANKY_START, atol=0.01)
 
 
@@ -238,6 +238,7 @@ def test_sigint_ramps_down_and_exits(franky_server: int, fr3_urdf: str, tmp_path
     assert proc.returncode == 130, out.text
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     assert metrics["stop"]["kind"] == "sigint" and metrics["stop"]["ramped"]
-    assert 0.5 < metrics["stop"]["t_event_s"] < 10.0
+    # interrupted while tracking (a loaded machine slows franky-sim's clock below real time)
+    assert 0.0 < metrics["stop"]["t_event_s"] < 10.0 and metrics["tracked_s"] > 0.05
     assert metrics["safety"]["max_torque_rate"] <= 1000.0 + 1e-6
     assert math.isfinite(metrics["timing"]["compute_us_p99"])

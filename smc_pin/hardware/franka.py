@@ -38,7 +38,7 @@ class FrankaInterface:
 
     `read()` is libfranka's `readOnce()`, which blocks until the robot's next tick, so the robot
     paces the loop. The robot adds gravity compensation to the commanded torque itself
-    (`compensates_gravity = True`) and refuses a torque rate above 1000 N·m/s.
+    (`compensates_gravity = True`) and its documented limit on the torque rate is 1000 N·m/s.
 
     Args:
         ip: the robot's address (the FCI address of the controller; `127.0.0.1` for

@@ -55,7 +55,7 @@ class SafetyLimits:
         effort_limit: the robot's effort limits `(nv,)` [N·m], > 0.
         effort_fraction: torques are clipped to this fraction of `effort_limit`, in (0, 1].
         torque_rate: the largest change of the sent torque per second [N·m/s], > 0 (may be
-            `math.inf`); Franka refuses more than 1000.
+            `math.inf`); Franka documents a limit of 1000.
         q_lower: lower edge of the position envelope `(nq,)` [rad] (−inf: unbounded).
         q_upper: upper edge of the position envelope `(nq,)` [rad] (+inf: unbounded).
         v_max: velocity bound `(nv,)` [rad/s], > 0.
