@@ -242,3 +242,17 @@ def test_sigint_ramps_down_and_exits(franky_server: int, fr3_urdf: str, tmp_path
     assert 0.0 < metrics["stop"]["t_event_s"] < 10.0 and metrics["tracked_s"] > 0.05
     assert metrics["safety"]["max_torque_rate"] <= 1000.0 + 1e-6
     assert math.isfinite(metrics["timing"]["compute_us_p99"])
+
+
+def test_no_server_is_a_clear_hardware_error(tmp_path: Path, fr3_urdf: str) -> None:
+    # 127.0.0.2 is loopback too, and nothing listens there
+    from smc_pin.hardware import HardwareError
+
+    with pytest.raises(HardwareError, match=r"cannot start torque control on 127\.0\.0\.2"):
+        with FrankaInterface("127.0.0.2", "ignore"):
+            pass
+    argv = ["run", "--robot-ip", "127.0.0.2", "--realtime", "ignore", "--robot", fr3_urdf]
+    argv += ["--duration", "1", "--out", str(tmp_path), "--quiet", "--no-html"]
+    with contextlib.redirect_stderr(io.StringIO()) as err:
+        assert main(argv) == 2
+    assert "cannot start torque control" in err.getvalue()
