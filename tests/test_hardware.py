@@ -338,3 +338,34 @@ def test_importing_the_hardware_layer_does_not_import_pylibfranka() -> None:
         "assert 'pylibfranka' not in sys.modules and 'franky_sim' not in sys.modules\n"
     )
     subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
+
+
+def test_tabulated_reference_matches_the_started_one_at_every_tick() -> None:
+    from smc_pin.hardware import TabulatedReference
+
+    robot = cached_robot("ur5")
+    center = robot.home()
+    traj = SinusoidTrajectory(center, 0.3, 0.25, model=robot.model)
+    q0 = center + 0.02
+    started = StartedReference(traj, q0, blend=1.0, model=robot.model)
+    table = TabulatedReference(StartedReference(traj, center, blend=1.0), 1e-3, 3001)
+    table.shift[:] = q0 - center
+    for t in (0.0, 0.0004, 0.5, 1.0, 2.2, 3.0):
+        k = round(t / 1e-3)
+        for a, b in zip(table(t), started(k * 1e-3), strict=True):
+            np.testing.assert_allclose(a, b, atol=1e-12)
+    np.testing.assert_array_equal(table(10.0)[0], table(3.0)[0])  # held after the last row
+
+
+def test_move_to_goes_from_the_measured_start_to_the_goal(two_link: Any) -> None:
+    from smc_pin.hardware import MoveTo
+
+    robot, q0, controller, _ = two_link
+    goal = q0 + np.array([0.3, -0.2])
+    arm = SimulatedArm(robot, q0)
+    run = ControlLoop(arm, controller, MoveTo(goal, 1.0, model=robot.model), 1.5).run()
+    assert run.stop.kind == "completed"
+    res = run.result
+    np.testing.assert_allclose(res.q_d[0], q0, atol=1e-12)  # the quintic starts at the arm
+    np.testing.assert_allclose(res.q_d[1200], goal, atol=1e-12)  # and holds the goal
+    np.testing.assert_allclose(res.q[1400], goal, atol=2e-3)

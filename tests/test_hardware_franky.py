@@ -31,7 +31,7 @@ import pytest
 
 from smc_pin.cli import main
 from smc_pin.controllers import CartesianSMC, JointSMC
-from smc_pin.hardware import ControlLoop, FrankaInterface, MoveTo
+from smc_pin.hardware import ControlLoop, FrankaInterface
 from smc_pin.simulation import SimulationResult, task_metrics
 from smc_pin.trajectories import CircleTrajectory, SinusoidTrajectory, frame_pose
 
@@ -103,8 +103,9 @@ def _stop(proc: subprocess.Popen[str]) -> None:
             proc.wait(timeout=10)
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture
 def franky_server() -> Iterator[int]:
+    """A fresh server per test: the arm at rest at franky-sim's start, whatever ran before."""
     port = _taken_port()
     if port is not None:
         pytest.skip(f"port {port} on {HOST} is taken (another franky-sim?): not starting ours")
@@ -142,15 +143,6 @@ def fr3(fr3_urdf: str):  # type: ignore[no-untyped-def]
     return load_franka_robot(fr3_urdf, [])
 
 
-def go_to_start(fr3) -> None:  # type: ignore[no-untyped-def]
-    """Bring the arm back to franky-sim's start (the previous test left it elsewhere)."""
-    controller = JointSMC.auto(fr3, 1e-3, q_ref=FRANKY_START)
-    move = MoveTo(FRANKY_START, 1.5, model=fr3.model)
-    run = ControlLoop(FrankaInterface(HOST, "ignore"), controller, move, 1.8).run()
-    assert run.stop.kind == "completed", (run.stop, run.timing.summary(), run.result.q[0])
-    np.testing.assert_allclose(run.result.q[-1], FRANKY_START, atol=0.01)
-
-
 def test_joint_run_through_the_cli(franky_server: int, fr3_urdf: str, tmp_path: Path) -> None:
     argv = ["run", "--interface", "franka", "--robot-ip", HOST, "--realtime", "ignore"]
     argv += ["--robot", fr3_urdf, "--trajectory", "sinusoid", "--amplitude", "0.3"]
@@ -182,24 +174,25 @@ def test_joint_run_through_the_cli(franky_server: int, fr3_urdf: str, tmp_path: 
 
 
 def test_cartesian_circle(franky_server: int, fr3) -> None:  # type: ignore[no-untyped-def]
-    go_to_start(fr3)
     q_home = fr3.home()
     frame = fr3.end_effector_frame
     controller = CartesianSMC.auto(fr3, frame, "pose", 1e-3, q_ref=q_home)
     circle = CircleTrajectory.from_pose(frame_pose(fr3, q_home, frame), 0.1, 0.5, plane="xy")
-    run = ControlLoop(FrankaInterface(HOST, "ignore"), controller, circle, 3.0).run()
-    assert run.stop.kind == "completed", run.stop
+    # 2.4 s: one turn after the soft start, ending before the path comes back through the
+    # start, where the arm's joints 1 and 3 are aligned (docs/hardware.md, known issue)
+    run = ControlLoop(FrankaInterface(HOST, "ignore"), controller, circle, 2.4).run()
+    assert run.stop.kind == "completed", (run.stop, run.timing.summary())
     tracked = run.tracking_result()
-    m = task_metrics(tracked, t_start=1.5)
+    np.testing.assert_allclose(tracked.q[0], FRANKY_START, atol=2e-3)  # a fresh server
+    m = task_metrics(tracked, t_start=1.2)
     assert m.position_rms <= 1e-3, m.position_rms
-    # the path really is the 10 cm circle (its diameter along x after the soft start)
-    x = tracked.x[tracked.t >= 1.5]
-    assert np.ptp(x[:, 0]) > 0.15
+    # the path really is the 10 cm circle: across its diameter along x after the soft start
+    x = tracked.x[tracked.t >= 1.0]
+    assert np.ptp(x[:, 0]) > 0.15, np.ptp(x[:, 0])
     assert run.max_torque_rate() <= 1000.0 * (1 + 1e-9)
 
 
 def test_forced_violation_ramps_down_and_stops(franky_server: int, fr3) -> None:  # type: ignore[no-untyped-def]
-    go_to_start(fr3)
     q_home = fr3.home()
     controller = JointSMC.auto(fr3, 1e-3, q_ref=q_home)
     reference = SinusoidTrajectory(q_home, 0.3, 0.25, model=fr3.model)

@@ -8,7 +8,7 @@ optional extra `smc-pin[franka]`).
 from smc_pin.hardware.franka import FRANKA_DOF, FrankaInterface
 from smc_pin.hardware.interface import HardwareError, JointState, RobotInterface
 from smc_pin.hardware.loop import STOP_KINDS, ControlLoop, LoopRun, LoopTiming, StopReport
-from smc_pin.hardware.reference import MoveTo, StartedReference, time_warp
+from smc_pin.hardware.reference import MoveTo, StartedReference, TabulatedReference, time_warp
 from smc_pin.hardware.safety import SafetyLayer, SafetyLimits, SafetyViolationError
 
 __all__ = [
@@ -27,5 +27,6 @@ __all__ = [
     "SafetyViolationError",
     "StartedReference",
     "StopReport",
+    "TabulatedReference",
     "time_warp",
 ]

@@ -32,7 +32,7 @@ from smc_pin._validation import check_dt
 from smc_pin.controllers import Controller, JointController, TaskController
 from smc_pin.errors import ConfigurationError
 from smc_pin.hardware.interface import JointState, RobotInterface
-from smc_pin.hardware.reference import StartedReference
+from smc_pin.hardware.reference import StartedReference, TabulatedReference
 from smc_pin.hardware.safety import SafetyLayer, SafetyLimits, SafetyViolationError
 from smc_pin.simulation import SimulationResult
 
@@ -363,6 +363,7 @@ class ControlLoop:
             k += 1
 
         self._warm_up()
+        table = self._tabulate(cap) if joint and vector_space else None
         with _SigintFlag(self.handle_sigint) as sigint, _NoGc(), iface:
             state = iface.read()
             if state.q.shape != (nq,) or state.v.shape != (nv,):
@@ -380,11 +381,14 @@ class ControlLoop:
 
                 start = frame_pose(ctrl.robot, state.q, task.frame)
             started_at = getattr(self.reference, "started_at", None)
-            ref_fn: Reference = (
-                started_at(state.q.copy())
-                if callable(started_at)
-                else StartedReference(self.reference, start, self.soft_start, model=model)
-            )
+            ref_fn: Reference
+            if callable(started_at):
+                ref_fn = started_at(state.q.copy())
+            elif table is not None:
+                table.shift[:] = state.q - np.asarray(self.reference(0.0)[0], dtype=float)
+                ref_fn = table
+            else:
+                ref_fn = StartedReference(self.reference, start, self.soft_start, model=model)
             ctrl.reset()
             n_track = cap - n_ramp
             bar = tqdm(total=n_track, desc="running", unit="cycle", disable=not self.progress)
@@ -472,6 +476,18 @@ class ControlLoop:
             layer.rate_limited_steps,
             limits,
         )
+
+    _MAX_TABLE = 600_000  # ten minutes at 1 kHz: 100 MB for seven joints
+
+    def _tabulate(self, samples: int) -> TabulatedReference | None:
+        """The soft-started joint reference at every tick, computed before connecting."""
+        if samples > self._MAX_TABLE or hasattr(self.reference, "started_at"):
+            return None
+        origin = np.asarray(self.reference(0.0)[0], dtype=float)
+        if origin.shape != (self.controller.nq,):
+            return None
+        warped = StartedReference(self.reference, origin, self.soft_start)
+        return TabulatedReference(warped, self.period, samples)
 
     def _warm_up(self) -> None:
         """One step before connecting: compiles the kernels (seconds, once) off the clock.

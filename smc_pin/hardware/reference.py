@@ -24,7 +24,7 @@ import pinocchio as pin
 from smc_pin.errors import ConfigurationError
 from smc_pin.trajectories import QuinticTrajectory
 
-__all__ = ["MoveTo", "StartedReference", "time_warp"]
+__all__ = ["MoveTo", "StartedReference", "TabulatedReference", "time_warp"]
 
 Reference = Callable[[float], Sequence[Any]]
 
@@ -148,3 +148,40 @@ class MoveTo:
         """Holding the goal (the move itself needs the start: `started_at`)."""
         ref = self._hold(t)
         return ref[0], ref[1], ref[2]
+
+
+class TabulatedReference:
+    """A joint reference sampled at every control tick before the run, plus a shift.
+
+    Evaluating a trajectory costs several microseconds of interpreter time per cycle; a row
+    lookup costs one. The loop tabulates the soft-started reference before it connects and
+    sets `shift = q_0 − q_r(0)` once it has read the arm (vector-space joints only).
+
+    Args:
+        reference: `t ↦ (q_d (nq,), v_d (nv,), a_d (nv,))`, with `nq = nv`.
+        period: the tick [s].
+        samples: rows `t = 0, period, ..., (samples − 1)·period`; later times get the last row.
+
+    Attributes:
+        shift: added to every `q_d` `(nq,)` [rad] (zeros until set).
+    """
+
+    def __init__(self, reference: Reference, period: float, samples: int) -> None:
+        if not (math.isfinite(period) and period > 0) or samples < 1:
+            raise ConfigurationError("period must be > 0 and samples >= 1")
+        first = reference(0.0)
+        nq = np.asarray(first[0]).shape[0]
+        self.period = float(period)
+        self.q = np.empty((samples, nq))
+        self.v = np.empty((samples, nq))
+        self.a = np.empty((samples, nq))
+        for k in range(samples):
+            row = reference(k * self.period)
+            self.q[k], self.v[k], self.a[k] = row[0], row[1], row[2]
+        self.shift = np.zeros(nq)
+        self._last = samples - 1
+
+    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The row of the tick nearest to `t` [s]: `(q_d + shift, v_d, a_d)`."""
+        i = min(max(int(t / self.period + 0.5), 0), self._last)
+        return self.q[i] + self.shift, self.v[i], self.a[i]
