@@ -45,7 +45,7 @@ def _commands() -> list[str]:
     """Every `smc-pin ...` command in a fenced block or an inline code span."""
     found = []
     for _lang, block in _fenced():
-        for line in block.splitlines():
+        for line in block.replace("\\\n", " ").splitlines():  # join continued lines
             for part in line.split("&&"):
                 part = part.split("#", 1)[0].strip()
                 if part.startswith("smc-pin "):
