@@ -1,7 +1,7 @@
 """smc_pin: sliding mode control with bound estimation (Su & Leung, 1993) for any URDF arm.
 
 Layers, each importing only from those before it: robot loading → regressor → controllers →
-trajectories → plants and sensing → simulation → benchmarks → viz / plots → cli.
+trajectories → plants and sensing → simulation → benchmarks → campaigns → viz / plots → cli.
 """
 
 from smc_pin._version import __version__
