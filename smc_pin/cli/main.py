@@ -7,7 +7,7 @@ import sys
 from collections.abc import Sequence
 
 from smc_pin._version import __version__
-from smc_pin.cli import bench, campaign, paper, robots, track, validate
+from smc_pin.cli import bench, campaign, paper, robots, track, tune, validate
 from smc_pin.errors import SmcPinError
 
 __all__ = ["build_parser", "main"]
@@ -27,6 +27,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_parser(subparsers)
     validate.add_parser(subparsers)
     campaign.add_parser(subparsers)
+    tune.add_parser(subparsers)
     return parser
 
 

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import inspect
 from collections.abc import Mapping, Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -28,6 +29,7 @@ from smc_pin._validation import as_gain_matrix, as_vector, check_dt
 from smc_pin.controllers.base import TaskController
 from smc_pin.controllers.estimator import StateEstimator, lead_task_reference
 from smc_pin.controllers.gains import SensorSpec, auto_joint_gains
+from smc_pin.controllers.gains_file import constructor_gains, read_gains
 from smc_pin.controllers.law import RobustGains
 from smc_pin.controllers.smc_base import SlidingModeController
 from smc_pin.controllers.task_space import (
@@ -173,6 +175,27 @@ class CartesianSMC(SlidingModeController, TaskController):
             )
         gains.update(overrides)
         return cls(regressor, frame, mode, **gains)
+
+    @classmethod
+    def from_gains(cls, regressor: Regressor | Robot, path: str | Path) -> CartesianSMC:
+        """The controller of a gains file (`smc-pin tune`'s `best_gains.toml`).
+
+        As `JointSMC.from_gains`; the file names the frame and the mode.
+
+        Raises:
+            ConfigurationError: a file for another controller or regressor, or malformed.
+        """
+        if isinstance(regressor, Robot):
+            regressor = SlotineLiRegressor(regressor, "base")
+        allowed = set(inspect.signature(cls.__init__).parameters) - {
+            "self", "regressor", "frame", "mode",
+        }  # fmt: skip
+        file = read_gains(path)
+        gains = constructor_gains(
+            file, "CartesianSMC", regressor.robot, regressor.n_params, allowed
+        )
+        task = file.task or {}
+        return cls(regressor, str(task["frame"]), str(task["mode"]), **gains)
 
     # --- state -----------------------------------------------------------------------------
     @property

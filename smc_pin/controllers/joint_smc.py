@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import inspect
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -13,6 +14,7 @@ from smc_pin._validation import check_dt
 from smc_pin.controllers.base import JointController
 from smc_pin.controllers.estimator import StateEstimator, lead_joint_reference
 from smc_pin.controllers.gains import SensorSpec, auto_joint_gains
+from smc_pin.controllers.gains_file import constructor_gains, read_gains
 from smc_pin.controllers.joint_reference import JointReference
 from smc_pin.controllers.law import RobustGains
 from smc_pin.controllers.smc_base import SlidingModeController
@@ -137,6 +139,26 @@ class JointSMC(SlidingModeController, JointController):
                 f"unknown overrides {sorted(unknown)}; allowed: {sorted(allowed)} and q_ref"
             )
         gains.update(overrides)
+        return cls(regressor, **gains)
+
+    @classmethod
+    def from_gains(cls, regressor: Regressor | Robot, path: str | Path) -> JointSMC:
+        """The controller of a gains file (`smc-pin tune`'s `best_gains.toml`).
+
+        Args:
+            regressor: the regressor the gains were tuned with, or a `Robot` (a base-basis
+                `SlotineLiRegressor` is built, as `auto` and `smc-pin tune` do).
+            path: the file (see `smc_pin.controllers.gains_file`); its `[observer]`, if any,
+                becomes the controller's `StateObserver`.
+
+        Raises:
+            ConfigurationError: a file for another controller or regressor, or malformed.
+        """
+        if isinstance(regressor, Robot):
+            regressor = SlotineLiRegressor(regressor, "base")
+        allowed = set(inspect.signature(cls.__init__).parameters) - {"self", "regressor"}
+        file = read_gains(path)
+        gains = constructor_gains(file, "JointSMC", regressor.robot, regressor.n_params, allowed)
         return cls(regressor, **gains)
 
     # --- state -----------------------------------------------------------------------------

@@ -9,10 +9,12 @@ from smc_pin.plots.joint import (
     plot_joint_signal,
     plot_run,
 )
+from smc_pin.plots.tuning import TUNING_FIGURES, tuning_figures
 
 __all__ = [
     "CAMPAIGN_FIGURES",
     "PAPER_FIGURES",
+    "TUNING_FIGURES",
     "campaign_figures",
     "desired_positions",
     "paper_figures",
@@ -20,4 +22,5 @@ __all__ = [
     "plot_joint_signal",
     "plot_run",
     "plot_task_run",
+    "tuning_figures",
 ]

@@ -1,0 +1,32 @@
+"""Gain tuning over a campaign: Optuna on Dask, judged on episodes it never saw.
+
+`tune(spec, trials, out)` searches factors of the `auto` gains of `JointSMC` (or `CartesianSMC`)
+over the episodes of a campaign spec, writes `best_gains.toml` (`JointSMC.from_gains`), the
+study and a train / held-out report. `smc-pin tune SPEC.toml --trials N --out DIR`.
+"""
+
+from smc_pin.tuning.evaluate import TRIAL_COLUMNS, run_trial_batch, run_trial_episode, trial_gains
+from smc_pin.tuning.spec import (
+    CARTESIAN_PARAMETERS,
+    JOINT_PARAMETERS,
+    OBJECTIVES,
+    TUNING_KEYS,
+    TuningSpec,
+)
+from smc_pin.tuning.study import TrialSummary, TuningResult, summarize_rows, tune
+
+__all__ = [
+    "CARTESIAN_PARAMETERS",
+    "JOINT_PARAMETERS",
+    "OBJECTIVES",
+    "TRIAL_COLUMNS",
+    "TUNING_KEYS",
+    "TrialSummary",
+    "TuningResult",
+    "TuningSpec",
+    "run_trial_batch",
+    "run_trial_episode",
+    "summarize_rows",
+    "trial_gains",
+    "tune",
+]

@@ -1,0 +1,188 @@
+"""`TuningSpec`: a campaign spec plus what to tune and how to judge it (`[tuning]`).
+
+```toml
+[campaign]              # as for `smc-pin campaign`: one robot, the SMC only
+name = "xarm7-realistic"
+episodes = 40
+robots = ["xarm7"]
+plants = ["mujoco"]
+sensing = ["realistic"]
+
+[perturbations]
+payload_kg = [0.0, 3.0]
+delay_periods = [0, 1]
+
+[tuning]
+objective = "p95_rms"              # or ["p95_rms", "chattering"] for a Pareto front
+max_saturation = 0.05              # share of the second half at a torque limit: infeasible above
+held_out_seed = 1                  # the draws of the held-out validation
+[tuning.ranges]                    # factors of the `auto` value, log-uniform; default [0.1, 10]
+Lambda = [0.5, 2.0]
+```
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from smc_pin.campaign.spec import CampaignSpec
+from smc_pin.errors import ConfigurationError
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - Python 3.10
+    import tomli as tomllib
+
+__all__ = [
+    "CARTESIAN_PARAMETERS",
+    "JOINT_PARAMETERS",
+    "OBJECTIVES",
+    "TUNING_KEYS",
+    "TuningSpec",
+]
+
+#: what a trial may minimize: statistics over the episodes' worst-joint RMS [deg] (Cartesian:
+#: position RMS [mm]) and their chattering index [N·m/s]
+OBJECTIVES = ("p95_rms", "p50_rms", "mean_rms", "max_rms", "chattering", "p95_chattering")
+#: the `JointSMC` gains searched, each a factor of its `auto` value (docs/tuning.md)
+JOINT_PARAMETERS = (
+    "Lambda",
+    "Kd_scale",
+    "boundary_layer",
+    "layer_bandwidth",
+    "Gamma_scale",
+    "eta0_scale",
+)
+CARTESIAN_PARAMETERS = (*JOINT_PARAMETERS, "posture_gain")
+TUNING_KEYS = ("objective", "max_saturation", "held_out_seed", "ranges")
+DEFAULT_RANGE = (0.1, 10.0)
+
+
+@dataclass(frozen=True)
+class TuningSpec:
+    """A checked tuning spec.
+
+    Attributes:
+        campaign: the episodes a trial runs (one robot, the `smc` controller).
+        objective: one or two names of `OBJECTIVES`, minimized.
+        ranges: per parameter, the factor range `(lo, hi)` of its `auto` value, log-uniform.
+        max_saturation: a trial whose episodes hold a torque limit longer than this share of
+            their second half (or diverge, or fail) is infeasible.
+        held_out_seed: the seed of the held-out draws (default: the campaign's seed + 1).
+    """
+
+    campaign: CampaignSpec
+    objective: tuple[str, ...] = ("p95_rms",)
+    ranges: dict[str, tuple[float, float]] = field(default_factory=dict)
+    max_saturation: float = 0.05
+    held_out_seed: int = 1
+
+    @property
+    def name(self) -> str:
+        """The campaign's name (the study's)."""
+        return self.campaign.name
+
+    @property
+    def robot(self) -> str:
+        """The one robot tuned for."""
+        return self.campaign.robots[0]
+
+    @property
+    def parameters(self) -> tuple[str, ...]:
+        """The parameters searched (with the Cartesian null-space gain in Cartesian space)."""
+        return CARTESIAN_PARAMETERS if self.campaign.space == "cartesian" else JOINT_PARAMETERS
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> TuningSpec:
+        """Read and check a tuning spec file.
+
+        Raises:
+            ConfigurationError: unreadable, or a spec `from_dict` rejects.
+        """
+        file = Path(path)
+        try:
+            data = tomllib.loads(file.read_text(encoding="utf-8"))
+        except OSError as exc:
+            raise ConfigurationError(f"cannot read tuning spec {file}: {exc}") from None
+        except tomllib.TOMLDecodeError as exc:
+            raise ConfigurationError(f"tuning spec {file} is not TOML: {exc}") from None
+        return cls.from_dict(data, str(file))
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], source: str = "tuning spec") -> TuningSpec:
+        """Check a parsed spec: `[campaign]`, `[perturbations]` and `[tuning]`.
+
+        Raises:
+            ConfigurationError: naming the key and what is allowed: an unknown key, objective
+                or parameter; a range with lo >= hi or lo <= 0; more than one robot; a
+                controller other than `smc`; anything `CampaignSpec` rejects.
+        """
+        data = dict(data)
+        tuning = dict(data.pop("tuning", {}))
+        campaign = dict(data.get("campaign", {}))
+        controllers = campaign.get("controllers", ["smc"])
+        if list(controllers) != ["smc"]:
+            raise ConfigurationError(
+                f"{source}: [campaign] controllers: tuning tunes the SMC only (['smc']), got "
+                f"{controllers!r}"
+            )
+        campaign["controllers"] = ["smc"]
+        data["campaign"] = campaign
+        spec = CampaignSpec.from_dict(data, source)
+        if len(spec.robots) != 1:
+            raise ConfigurationError(
+                f"{source}: [campaign] robots: tuning is for one robot, got {list(spec.robots)}"
+            )
+        unknown = set(tuning) - set(TUNING_KEYS)
+        if unknown:
+            raise ConfigurationError(
+                f"{source}: unknown key(s) {sorted(unknown)} in [tuning]; valid: "
+                f"{', '.join(TUNING_KEYS)}"
+            )
+        objective = tuning.get("objective", "p95_rms")
+        names = (objective,) if isinstance(objective, str) else tuple(objective)
+        if not 1 <= len(names) <= 2 or any(n not in OBJECTIVES for n in names):
+            raise ConfigurationError(
+                f"{source}: [tuning] objective must be one or two of {', '.join(OBJECTIVES)}, "
+                f"got {objective!r}"
+            )
+        parameters = CARTESIAN_PARAMETERS if spec.space == "cartesian" else JOINT_PARAMETERS
+        given = dict(tuning.get("ranges", {}))
+        unknown = set(given) - set(parameters)
+        if unknown:
+            raise ConfigurationError(
+                f"{source}: unknown parameter(s) {sorted(unknown)} in [tuning.ranges]; valid: "
+                f"{', '.join(parameters)}"
+            )
+        ranges = {p: _log_range(given.get(p, DEFAULT_RANGE), p, source) for p in parameters}
+        saturation = tuning.get("max_saturation", 0.05)
+        if not isinstance(saturation, int | float) or not 0 <= saturation <= 1:
+            raise ConfigurationError(
+                f"{source}: [tuning] max_saturation must be a share in [0, 1], got {saturation!r}"
+            )
+        held_out = tuning.get("held_out_seed", spec.seed + 1)
+        if not isinstance(held_out, int) or isinstance(held_out, bool) or held_out == spec.seed:
+            raise ConfigurationError(
+                f"{source}: [tuning] held_out_seed must be an integer other than the campaign's "
+                f"seed {spec.seed}, got {held_out!r}"
+            )
+        return cls(spec, names, ranges, float(saturation), held_out)
+
+
+def _log_range(value: Any, key: str, source: str) -> tuple[float, float]:
+    try:
+        lo, hi = (float(v) for v in value)
+    except (TypeError, ValueError):
+        raise ConfigurationError(
+            f"{source}: [tuning.ranges] {key} must be [lo, hi], got {value!r}"
+        ) from None
+    if not (math.isfinite(lo) and math.isfinite(hi)) or lo <= 0 or lo >= hi:
+        raise ConfigurationError(
+            f"{source}: [tuning.ranges] {key} = [{lo:g}, {hi:g}]: a log scale needs "
+            "0 < lo < hi (factors of the auto value)"
+        )
+    return lo, hi

@@ -1,0 +1,244 @@
+"""`smc_pin.tuning`: seeded studies on an in-process Dask cluster, resume, gains files.
+
+The episodes are the paper arm's, 0.6 s on the Pinocchio plant: a trial costs a fraction of a
+second, so the study's logic is what is tested; the gains' quality is the benchmark's
+(docs/tuning.md).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from smc_pin import CartesianSMC, ConfigurationError, JointSMC, SlotineLiRegressor
+from smc_pin.controllers.gains_file import GainsFile, read_gains, write_gains
+from smc_pin.sensing import SensorModel, StateObserver
+from smc_pin.tuning import TuningSpec, summarize_rows, trial_gains, tune
+
+from .conftest import cached_robot
+
+distributed = pytest.importorskip("distributed")
+
+
+def _spec(robot="su_leung_2link", **tuning):
+    data = {
+        "campaign": {
+            "name": "tiny",
+            "episodes": 2,
+            "duration": 0.6,
+            "robots": [robot],
+            "plants": ["pinocchio"],
+            "sensing": ["exact"],
+        },
+        "perturbations": {"payload_kg": [0.0, 0.5]},
+        "tuning": {"objective": "p95_rms", **tuning},
+    }
+    return TuningSpec.from_dict(data)
+
+
+@pytest.fixture(scope="module")
+def client():
+    cluster = distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=False, protocol="tcp://",
+        host="127.0.0.1", dashboard_address="127.0.0.1:0",
+    )  # fmt: skip
+    with distributed.Client(cluster) as c:
+        yield c
+    cluster.close()
+
+
+def _trials(folder):
+    return json.loads((folder / "study.json").read_text())["trials"]
+
+
+def test_a_seeded_study_gives_the_same_best_gains(client, tmp_path):
+    spec = _spec()
+    a = tune(spec, 6, tmp_path / "a", client=client, progress=False, log=None)
+    b = tune(spec, 6, tmp_path / "b", client=client, progress=False, log=None)
+    assert a.trials == b.trials == 6
+    assert a.best is not None and a.best == b.best
+    assert a.held_out["tuned"] == b.held_out["tuned"]
+    assert set(a.best) == set(spec.parameters)
+    for name, (lo, hi) in spec.ranges.items():
+        assert lo <= a.best[name] <= hi
+    # the best is the feasible trial of least p95 RMS on the training draws
+    trials = [t for t in _trials(tmp_path / "a") if t["feasible"]]
+    best = min(trials, key=lambda t: t["values"][0])
+    assert best["params"] == a.best
+    assert (tmp_path / "a" / "best_gains.toml").exists()
+    report = (tmp_path / "a" / "report.md").read_text()
+    assert "| held out | tuned |" in report and "| held out | auto |" in report
+
+
+def test_a_stopped_study_resumes_without_repeating(client, tmp_path):
+    spec = _spec()
+    first = tune(spec, 3, tmp_path, client=client, progress=False, log=None)
+    params_before = [t["params"] for t in _trials(tmp_path)]
+    said: list[str] = []
+    second = tune(spec, 6, tmp_path, client=client, progress=False, log=said.append)
+    trials = _trials(tmp_path)
+    assert first.trials == 3 and second.trials == 6
+    assert [t["params"] for t in trials[:3]] == params_before
+    assert all(t["state"] == "COMPLETE" for t in trials) and len(trials) == 6
+    flat = [tuple(sorted(t["params"].items())) for t in trials]
+    assert len(set(flat)) == 6  # no trial drawn twice
+    assert any("3 of 6 trials already" in s for s in said)
+    # a further call with what is there runs no trial
+    again = tune(spec, 6, tmp_path, client=client, progress=False, log=None)
+    assert again.trials == 6 and len(_trials(tmp_path)) == 6
+
+
+def test_an_infeasible_trial_is_recorded_not_raised(client, tmp_path):
+    # K_d at 50-60x auto's 500 /s makes the 1 kHz loop diverge on every draw (the double
+    # pendulum's URDF has no effort limits that would hold it)
+    spec = _spec("double_pendulum", ranges={"Kd_scale": [50.0, 60.0]})
+    result = tune(spec, 2, tmp_path, client=client, progress=False, log=None)
+    trials = _trials(tmp_path)
+    assert result.trials == 2 and result.feasible == 0
+    assert all(not t["feasible"] for t in trials)
+    assert all(t["summary"]["failed"] == t["summary"]["episodes"] for t in trials)
+    assert all(t["state"] == "COMPLETE" and t["values"] is not None for t in trials)
+    assert result.best is None and not (tmp_path / "best_gains.toml").exists()
+    assert result.held_out["auto"].failed == 0  # auto itself is fine on the held-out draws
+
+
+def test_saturation_beyond_the_share_makes_a_trial_infeasible():
+    rows = [
+        {"status": "ok", "rms": 0.1, "chattering": 5.0, "saturation": 0.2},
+        {"status": "ok", "rms": 0.3, "chattering": 7.0, "saturation": 0.0},
+    ]
+    s = summarize_rows(rows)
+    assert s.max_saturation == 0.2 and s.failed == 0
+    assert s.p50_rms == pytest.approx(0.2) and s.chattering == pytest.approx(6.0)
+    from smc_pin.tuning.study import _violation
+
+    assert _violation(s, 0.05) > 0 and _violation(s, 0.25) <= 0
+    rows.append({"status": "diverged", "rms": math.nan, "chattering": math.nan, "saturation": 0})
+    assert _violation(summarize_rows(rows), 0.25) == 1.0
+
+
+def test_gains_files_round_trip_exactly(tmp_path):
+    robot = cached_robot("ur5")
+    reg = SlotineLiRegressor(robot, "base")
+    factors = {"Lambda": 1.3, "Kd_scale": 0.7, "Gamma_scale": 2.1, "eta0_scale": 0.4}
+    sensor = SensorModel.realistic()
+    gains = trial_gains(reg, 1e-3, factors, q_ref=robot.home(), sensor=sensor, cartesian=False)
+    estimator = gains.pop("estimator")
+    observer = {"bandwidth": estimator.bandwidth, "delay_periods": estimator.delay_periods}
+    path = write_gains(
+        tmp_path / "g.toml", GainsFile("JointSMC", reg.n_params, 1e-3, gains, observer)
+    )
+    back = read_gains(path)
+    assert set(back.gains) == {k for k, v in gains.items() if v is not None}
+    for key, value in back.gains.items():
+        assert np.array_equal(np.asarray(value), np.asarray(gains[key])), key
+    loaded = JointSMC.from_gains(reg, path)
+    direct = JointSMC(reg, **gains, estimator=StateObserver(robot, 1e-3, **observer))
+    assert isinstance(loaded.estimator, StateObserver) and loaded.estimator.delay_periods == 1
+    q, v = robot.home(), np.full(robot.nv, 0.1)
+    for _ in range(3):
+        np.testing.assert_array_equal(
+            loaded.step(q, v, q, np.zeros(robot.nv), np.zeros(robot.nv), 1e-3),
+            direct.step(q, v, q, np.zeros(robot.nv), np.zeros(robot.nv), 1e-3),
+        )
+    assert loaded.Lambda[0, 0] == 1.3 * 100.0
+    # the same for a Cartesian controller, whose file names its task
+    cgains = trial_gains(reg, 1e-3, factors, q_ref=robot.home(), sensor=None, cartesian=True)
+    cgains.pop("estimator")
+    frame = robot.end_effector_frame
+    cpath = write_gains(
+        tmp_path / "c.toml",
+        GainsFile(
+            "CartesianSMC", reg.n_params, 1e-3, cgains, None, {"frame": frame, "mode": "pose"}
+        ),
+    )
+    cart = CartesianSMC.from_gains(reg, cpath)
+    assert cart.frame == frame and cart.mode == "pose" and cart.estimator is None
+    assert cart.posture_gain == 5.0
+    with pytest.raises(ConfigurationError, match="for a CartesianSMC, not a JointSMC"):
+        JointSMC.from_gains(reg, cpath)
+    with pytest.raises(ConfigurationError, match="parameters"):
+        JointSMC.from_gains(SlotineLiRegressor(robot, "standard"), path)
+
+
+def test_best_gains_of_a_study_load(client, tmp_path):
+    spec = _spec()
+    result = tune(spec, 2, tmp_path, client=client, progress=False, log=None)
+    assert result.best is not None
+    robot = cached_robot("su_leung_2link")
+    ctrl = JointSMC.from_gains(robot, tmp_path / "best_gains.toml")
+    assert ctrl.Lambda[0, 0] == pytest.approx(100.0 * result.best["Lambda"], rel=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("tuning", "text"),
+    [
+        ({"objective": "p99_rms"}, "objective must be one or two of"),
+        ({"objective": ["p95_rms", "chattering", "max_rms"]}, "one or two"),
+        ({"ranges": {"Kp": [0.5, 2.0]}}, r"unknown parameter\(s\) \['Kp'\].*valid: Lambda"),
+        ({"ranges": {"Lambda": [2.0, 2.0]}}, "0 < lo < hi"),
+        ({"ranges": {"Lambda": [0.0, 2.0]}}, "0 < lo < hi"),
+        ({"ranges": {"Lambda": [-1.0, 2.0]}}, "0 < lo < hi"),
+        ({"max_saturation": 2.0}, "max_saturation"),
+        ({"sampler": "cma"}, r"unknown key\(s\) \['sampler'\] in \[tuning\]"),
+    ],
+)
+def test_bad_tuning_specs_are_refused(tuning, text):
+    with pytest.raises(ConfigurationError, match=text):
+        _spec(**tuning)
+
+
+def test_bad_campaigns_and_trials_are_refused(tmp_path):
+    data = {
+        "campaign": {"name": "x", "episodes": 1, "robots": ["ur5", "panda"]},
+        "tuning": {},
+    }
+    with pytest.raises(ConfigurationError, match="one robot"):
+        TuningSpec.from_dict(data)
+    data["campaign"] = {"name": "x", "episodes": 1, "controllers": ["smc", "adaptive"]}
+    with pytest.raises(ConfigurationError, match="tunes the SMC only"):
+        TuningSpec.from_dict(data)
+    for bad in (0, -3, 1.5):
+        with pytest.raises(ConfigurationError, match="trials must be an integer > 0"):
+            tune(_spec(), bad, tmp_path)  # type: ignore[arg-type]
+    assert not (tmp_path / "study.db").exists()  # refused before any work
+
+
+def test_tune_command_on_a_started_scheduler(tmp_path, capsys):
+    """`smc-pin tune --scheduler` against a `dask scheduler` and a `dask worker` on loopback;
+    every process is gone afterwards."""
+    import os
+
+    from smc_pin.campaign.bench import LoopbackCluster
+    from smc_pin.cli import main
+
+    spec = tmp_path / "tune.toml"
+    spec.write_text(
+        '[campaign]\nname = "cli"\nepisodes = 2\nduration = 0.6\nrobots = ["su_leung_2link"]\n'
+        "[perturbations]\npayload_kg = [0.0, 0.5]\n"
+        '[tuning]\nobjective = ["p95_rms", "chattering"]\n'
+    )
+    cluster = LoopbackCluster(1)
+    try:
+        with distributed.Client(cluster.address, timeout=60) as c:
+            c.wait_for_workers(1, timeout=90)
+        out = tmp_path / "out"
+        argv = ["tune", str(spec), "--trials", "3", "--out", str(out)]
+        code = main([*argv, "--scheduler", cluster.address, "--quiet"])
+    finally:
+        cluster.stop()
+    for proc in [cluster.scheduler, *cluster.workers]:
+        assert proc.poll() is not None
+        with pytest.raises(ProcessLookupError):
+            os.kill(proc.pid, 0)
+    assert code == 0
+    printed = capsys.readouterr().out
+    assert "held out  auto" in printed and "3 trials" in printed
+    study = json.loads((out / "study.json").read_text())
+    assert study["objective"] == ["p95_rms", "chattering"]
+    assert len(study["trials"]) == 3 and all(len(t["values"]) == 2 for t in study["trials"])
+    assert set(study["pareto"]) <= {t["number"] for t in study["trials"]} and study["pareto"]
+    assert (out / "history.png").exists() and (out / "pareto.png").exists()
