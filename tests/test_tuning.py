@@ -64,7 +64,8 @@ def test_a_seeded_study_gives_the_same_best_gains(client, tmp_path):
     assert set(a.best) == set(spec.parameters)
     for name, (lo, hi) in spec.ranges.items():
         assert lo <= a.best[name] <= hi
-    # the best is the feasible trial of least p95 RMS on the training draws
+    # trial 0 is auto itself; the best is the feasible trial of least p95 RMS
+    assert _trials(tmp_path / "a")[0]["params"] == dict.fromkeys(spec.parameters, 1.0)
     trials = [t for t in _trials(tmp_path / "a") if t["feasible"]]
     best = min(trials, key=lambda t: t["values"][0])
     assert best["params"] == a.best

@@ -6,7 +6,9 @@ spec's objective(s) over the episodes. A trial with a diverged or failed episode
 holds a torque limit longer than `max_saturation` of the measured window, is infeasible: its
 values are kept, flagged, and the sampler is told through the trial's constraint.
 
-The sampler is seeded (TPE for one objective, NSGA-II for two); trials are asked in rounds of
+Trial 0 is `auto` itself (every factor 1, clipped into the ranges), so a study never reports
+gains worse than `auto` on its own draws unless `auto` is infeasible there. The sampler is
+seeded (TPE for one objective, NSGA-II for two); trials are asked in rounds of
 as many as the cluster has workers and told in trial order, so the same spec gives the same
 study. The study lives in `DIR/study.db` (SQLite, or any Optuna storage URL, e.g. a database
 that several machines reach) and resumes: trials left unfinished by an interrupted run are
@@ -246,6 +248,8 @@ def tune(
             study.tell(t.number, state=optuna.trial.TrialState.FAIL)
     # reseeded by the history, so a resumed study does not draw its first trials again
     study.sampler = _sampler(tspec, base_seed + len(study.trials))
+    if not study.trials:  # the first trial is auto itself (clipped into narrowed ranges)
+        study.enqueue_trial({p: min(max(1.0, lo), hi) for p, (lo, hi) in tspec.ranges.items()})
     complete = optuna.trial.TrialState.COMPLETE
     n_done = sum(t.state == complete for t in study.trials)
     if n_done:
