@@ -112,11 +112,11 @@ def test_saturation_beyond_the_share_makes_a_trial_infeasible():
         {"status": "ok", "rms": 0.3, "chattering": 7.0, "saturation": 0.0},
     ]
     s = summarize_rows(rows)
-    assert s.max_saturation == 0.2 and s.failed == 0
+    assert s.max_saturation == 0.2 and s.saturation == pytest.approx(0.1) and s.failed == 0
     assert s.p50_rms == pytest.approx(0.2) and s.chattering == pytest.approx(6.0)
     from smc_pin.tuning.study import _violation
 
-    assert _violation(s, 0.05) > 0 and _violation(s, 0.25) <= 0
+    assert _violation(s, 0.05) > 0 and _violation(s, 0.1) <= 0
     rows.append({"status": "diverged", "rms": math.nan, "chattering": math.nan, "saturation": 0})
     assert _violation(summarize_rows(rows), 0.25) == 1.0
 

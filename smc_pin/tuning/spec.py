@@ -14,7 +14,7 @@ delay_periods = [0, 1]
 
 [tuning]
 objective = "p95_rms"              # or ["p95_rms", "chattering"] for a Pareto front
-max_saturation = 0.05              # share of the second half at a torque limit: infeasible above
+max_saturation = 0.05              # share of the second halves at a torque limit: infeasible above
 held_out_seed = 1                  # the draws of the held-out validation
 [tuning.ranges]                    # factors of the `auto` value, log-uniform; default [0.1, 10]
 Lambda = [0.5, 2.0]
@@ -71,7 +71,8 @@ class TuningSpec:
         objective: one or two names of `OBJECTIVES`, minimized.
         ranges: per parameter, the factor range `(lo, hi)` of its `auto` value, log-uniform.
         max_saturation: a trial whose episodes hold a torque limit longer than this share of
-            their second half (or diverge, or fail) is infeasible.
+            the time of their second halves, all together (or one of which diverges or
+            fails), is infeasible.
         held_out_seed: the seed of the held-out draws (default: the campaign's seed + 1).
     """
 

@@ -3,7 +3,9 @@
 Each trial draws factors of the `auto` gains (log-uniform in the spec's ranges), runs the
 campaign's episodes with them (in tasks on the Dask cluster, as campaigns do) and reports the
 spec's objective(s) over the episodes. A trial with a diverged or failed episode, or one that
-holds a torque limit longer than `max_saturation` of the measured window, is infeasible: its
+holds a torque limit longer than `max_saturation` of the measured windows' time (over all its
+episodes: a payload beyond the arm's limits saturates any gains, and counts in proportion), is
+infeasible: its
 values are kept, flagged, and the sampler is told through the trial's constraint.
 
 Trial 0 is `auto` itself (every factor 1, clipped into the ranges), so a study never reports
@@ -52,7 +54,9 @@ class TrialSummary:
         p50_rms, p95_rms, mean_rms, max_rms: over the episodes' RMS [deg or mm] (NaN when
             none ran).
         chattering, p95_chattering: mean and p95 of the chattering index [N·m/s].
-        max_saturation: the largest share of an episode's window at a torque limit.
+        saturation: the share of the episodes' windows, all together, with a torque at its
+            limit (the infeasibility test).
+        max_saturation: the largest share of one episode's window at a torque limit.
         failed: episodes that diverged or failed.
         episodes: episodes run.
     """
@@ -63,6 +67,7 @@ class TrialSummary:
     max_rms: float
     chattering: float
     p95_chattering: float
+    saturation: float
     max_saturation: float
     failed: int
     episodes: int
@@ -124,6 +129,7 @@ def summarize_rows(rows: Sequence[dict[str, Any]]) -> TrialSummary:
         max_rms=stat(np.max, rms),
         chattering=stat(np.mean, chat),
         p95_chattering=stat(lambda x: np.percentile(x, 95), chat),
+        saturation=stat(np.mean, sat),
         max_saturation=stat(np.max, sat),
         failed=len(rows) - len(ok),
         episodes=len(rows),
@@ -131,10 +137,10 @@ def summarize_rows(rows: Sequence[dict[str, Any]]) -> TrialSummary:
 
 
 def _violation(summary: TrialSummary, max_saturation: float) -> float:
-    """≤ 0 when feasible: failed episodes count 1 each, saturation its excess."""
+    """≤ 0 when feasible: failed episodes count 1 each, else the saturation's excess."""
     if summary.failed:
         return float(summary.failed)
-    return float(summary.max_saturation - max_saturation)
+    return float(summary.saturation - max_saturation)
 
 
 def _sampler(spec: TuningSpec, seed: int) -> Any:
@@ -427,7 +433,7 @@ def _write_report(folder: Path, spec: TuningSpec, result: TuningResult) -> None:
         f"{result.wall_s:.0f} s on {result.workers} workers.",
         "",
         f"| draws | gains | p50 RMS [{unit}] | p95 RMS [{unit}] | max RMS [{unit}] | "
-        "chattering [N·m/s] | max saturation | failed |",
+        "chattering [N·m/s] | saturation | failed |",
         "| --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for draws, table in (("training", result.train), ("held out", result.held_out)):
@@ -437,7 +443,7 @@ def _write_report(folder: Path, spec: TuningSpec, result: TuningResult) -> None:
             s = table[gains]
             lines.append(
                 f"| {draws} | {gains} | {s.p50_rms:.4g} | {s.p95_rms:.4g} | {s.max_rms:.4g} | "
-                f"{s.chattering:.4g} | {s.max_saturation:.3g} | {s.failed}/{s.episodes} |"
+                f"{s.chattering:.4g} | {s.saturation:.3g} | {s.failed}/{s.episodes} |"
             )
     if result.best is not None:
         lines += ["", "Best factors of `auto`:", ""]
