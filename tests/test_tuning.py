@@ -117,6 +117,7 @@ def test_saturation_beyond_the_share_makes_a_trial_infeasible():
     from smc_pin.tuning.study import _violation
 
     assert _violation(s, 0.05) > 0 and _violation(s, 0.1) <= 0
+    assert _violation(s, 0.1, 1.0, 6.0) <= 0 < _violation(s, 0.1, 0.9, 6.0)  # chattering 6
     rows.append({"status": "diverged", "rms": math.nan, "chattering": math.nan, "saturation": 0})
     assert _violation(summarize_rows(rows), 0.25) == 1.0
 
@@ -184,6 +185,7 @@ def test_best_gains_of_a_study_load(client, tmp_path):
         ({"ranges": {"Lambda": [0.0, 2.0]}}, "0 < lo < hi"),
         ({"ranges": {"Lambda": [-1.0, 2.0]}}, "0 < lo < hi"),
         ({"max_saturation": 2.0}, "max_saturation"),
+        ({"chattering_vs_auto": 0.0}, "chattering_vs_auto must be a factor > 0"),
         ({"sampler": "cma"}, r"unknown key\(s\) \['sampler'\] in \[tuning\]"),
     ],
 )

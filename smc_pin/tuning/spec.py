@@ -15,6 +15,7 @@ delay_periods = [0, 1]
 [tuning]
 objective = "p95_rms"              # or ["p95_rms", "chattering"] for a Pareto front
 max_saturation = 0.05              # share of the second halves at a torque limit: infeasible above
+chattering_vs_auto = 1.0           # optional: no more chattering than auto's
 held_out_seed = 1                  # the draws of the held-out validation
 [tuning.ranges]                    # factors of the `auto` value, log-uniform; default [0.1, 10]
 Lambda = [0.5, 2.0]
@@ -58,7 +59,7 @@ JOINT_PARAMETERS = (
     "eta0_scale",
 )
 CARTESIAN_PARAMETERS = (*JOINT_PARAMETERS, "posture_gain")
-TUNING_KEYS = ("objective", "max_saturation", "held_out_seed", "ranges")
+TUNING_KEYS = ("objective", "max_saturation", "chattering_vs_auto", "held_out_seed", "ranges")
 DEFAULT_RANGE = (0.1, 10.0)
 
 
@@ -74,6 +75,8 @@ class TuningSpec:
             the time of their second halves, all together (or one of which diverges or
             fails), is infeasible.
         held_out_seed: the seed of the held-out draws (default: the campaign's seed + 1).
+        chattering_vs_auto: if given, a trial whose mean chattering index exceeds this multiple
+            of `auto`'s (trial 0's, on the same draws) is infeasible too.
     """
 
     campaign: CampaignSpec
@@ -81,6 +84,7 @@ class TuningSpec:
     ranges: dict[str, tuple[float, float]] = field(default_factory=dict)
     max_saturation: float = 0.05
     held_out_seed: int = 1
+    chattering_vs_auto: float | None = None
 
     @property
     def name(self) -> str:
@@ -171,7 +175,22 @@ class TuningSpec:
                 f"{source}: [tuning] held_out_seed must be an integer other than the campaign's "
                 f"seed {spec.seed}, got {held_out!r}"
             )
-        return cls(spec, names, ranges, float(saturation), held_out)
+        ratio = tuning.get("chattering_vs_auto")
+        if ratio is not None and (
+            isinstance(ratio, bool) or not isinstance(ratio, int | float) or not ratio > 0
+        ):
+            raise ConfigurationError(
+                f"{source}: [tuning] chattering_vs_auto must be a factor > 0 of auto's "
+                f"chattering, got {ratio!r}"
+            )
+        return cls(
+            spec,
+            names,
+            ranges,
+            float(saturation),
+            held_out,
+            None if ratio is None else float(ratio),
+        )
 
 
 def _log_range(value: Any, key: str, source: str) -> tuple[float, float]:

@@ -4,8 +4,8 @@ Each trial draws factors of the `auto` gains (log-uniform in the spec's ranges),
 campaign's episodes with them (in tasks on the Dask cluster, as campaigns do) and reports the
 spec's objective(s) over the episodes. A trial with a diverged or failed episode, or one that
 holds a torque limit longer than `max_saturation` of the measured windows' time (over all its
-episodes: a payload beyond the arm's limits saturates any gains, and counts in proportion), is
-infeasible: its
+episodes: a payload beyond the arm's limits saturates any gains, and counts in proportion), or
+(with `chattering_vs_auto`) chatters more than that multiple of `auto`, is infeasible: its
 values are kept, flagged, and the sampler is told through the trial's constraint.
 
 Trial 0 is `auto` itself (every factor 1, clipped into the ranges), so a study never reports
@@ -136,11 +136,23 @@ def summarize_rows(rows: Sequence[dict[str, Any]]) -> TrialSummary:
     )
 
 
-def _violation(summary: TrialSummary, max_saturation: float) -> float:
-    """≤ 0 when feasible: failed episodes count 1 each, else the saturation's excess."""
+def _violation(
+    summary: TrialSummary,
+    max_saturation: float,
+    chattering_vs_auto: float | None = None,
+    auto_chattering: float | None = None,
+) -> float:
+    """≤ 0 when feasible: failed episodes count 1 each, else the worst excess.
+
+    The excesses: of the saturation over its share, and (if asked) of the chattering over its
+    multiple of auto's.
+    """
     if summary.failed:
         return float(summary.failed)
-    return float(summary.saturation - max_saturation)
+    excess = float(summary.saturation - max_saturation)
+    if chattering_vs_auto is not None and auto_chattering:
+        excess = max(excess, summary.chattering / auto_chattering - chattering_vs_auto)
+    return excess
 
 
 def _sampler(spec: TuningSpec, seed: int) -> Any:
@@ -260,6 +272,8 @@ def tune(
     n_done = sum(t.state == complete for t in study.trials)
     if n_done:
         say(f"{n_done} of {trials} trials already in {url}: resumed")
+    first = next((t for t in study.trials if t.number == 0 and t.state == complete), None)
+    auto_chattering = None if first is None else first.user_attrs["summary"]["chattering"]
     training = episodes_of(tspec.campaign)
     held_spec = replace(tspec.campaign, seed=tspec.held_out_seed)
     held = episodes_of(held_spec)
@@ -276,11 +290,14 @@ def tune(
                 {p: t.suggest_float(p, lo, hi, log=True) for p, (lo, hi) in tspec.ranges.items()}
                 for t in batch
             ]
-            for trial, rows in zip(
-                batch, _evaluate(client, sets, training, n_workers), strict=True
-            ):
-                summary = summarize_rows(rows)
-                violation = _violation(summary, tspec.max_saturation)
+            results = _evaluate(client, sets, training, n_workers)
+            summaries = [summarize_rows(rows) for rows in results]
+            if auto_chattering is None and batch[0].number == 0:  # trial 0 is auto
+                auto_chattering = summaries[0].chattering
+            for trial, summary in zip(batch, summaries, strict=True):
+                violation = _violation(
+                    summary, tspec.max_saturation, tspec.chattering_vs_auto, auto_chattering
+                )
                 trial.set_constraint("violation", violation)  # the samplers read it
                 trial.set_user_attr("feasible", violation <= 0)
                 trial.set_user_attr("summary", summary.as_dict())
