@@ -123,11 +123,17 @@ def test_bad_spec_is_rejected_before_any_work(
 
 def test_example_specs_are_valid() -> None:
     folder = Path(__file__).resolve().parents[1] / "campaigns"
-    specs = sorted(folder.glob("*.toml"))
+    specs = sorted(p for p in folder.glob("*.toml") if not p.name.startswith("tune-"))
     assert len(specs) >= 3
     for path in specs:
         spec = CampaignSpec.from_toml(path)
         assert spec.n_episodes == spec.episodes * len(spec.combinations)
+    from smc_pin.tuning import TuningSpec  # the tuning specs: a campaign plus [tuning]
+
+    tuning = sorted(folder.glob("tune-*.toml"))
+    assert len(tuning) >= 2
+    for path in tuning:
+        assert TuningSpec.from_toml(path).campaign.controllers == ("smc",)
     big = CampaignSpec.from_toml(folder / "panda-1000.toml")
     assert big.n_episodes >= 1000
     assert set(big.controllers) == {"smc", "classic_smc", "adaptive", "computed_torque"}
