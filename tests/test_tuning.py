@@ -245,3 +245,19 @@ def test_tune_command_on_a_started_scheduler(tmp_path, capsys):
     assert len(study["trials"]) == 3 and all(len(t["values"]) == 2 for t in study["trials"])
     assert set(study["pareto"]) <= {t["number"] for t in study["trials"]} and study["pareto"]
     assert (out / "history.png").exists() and (out / "pareto.png").exists()
+
+
+def test_unreadable_specs_and_gains_say_what_and_where(tmp_path):
+    from smc_pin.campaign import CampaignSpec
+
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[campaign\nname = 1\n")
+    for read, what in (
+        (TuningSpec.from_toml, "tuning spec"),
+        (CampaignSpec.from_toml, "campaign spec"),
+        (read_gains, "gains file"),
+    ):
+        with pytest.raises(ConfigurationError, match=f"{what} .*bad.toml is not valid TOML"):
+            read(bad)
+        with pytest.raises(ConfigurationError, match=f"cannot read {what} .*missing.toml"):
+            read(tmp_path / "missing.toml")

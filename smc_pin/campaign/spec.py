@@ -8,18 +8,13 @@ numbers: the laws meet the same plants), draw `i` seeded by `(seed, i)`.
 from __future__ import annotations
 
 import math
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from smc_pin._toml import read_toml
 from smc_pin.errors import ConfigurationError
 from smc_pin.plants import ENGINES
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover - Python 3.10
-    import tomli as tomllib
 
 __all__ = [
     "CAMPAIGN_KEYS",
@@ -122,14 +117,7 @@ class CampaignSpec:
         Raises:
             ConfigurationError: a missing or unreadable file, or a spec `from_dict` rejects.
         """
-        file = Path(path)
-        try:
-            data = tomllib.loads(file.read_text(encoding="utf-8"))
-        except OSError as exc:
-            raise ConfigurationError(f"cannot read campaign spec {file}: {exc}") from None
-        except tomllib.TOMLDecodeError as exc:
-            raise ConfigurationError(f"{file} is not valid TOML: {exc}") from None
-        return cls.from_dict(data, source=str(file))
+        return cls.from_dict(read_toml(path, "campaign spec"), source=str(path))
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], source: str = "campaign spec") -> CampaignSpec:

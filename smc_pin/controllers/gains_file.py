@@ -23,20 +23,15 @@ delay_periods = 1
 from __future__ import annotations
 
 import math
-import sys
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from smc_pin._toml import read_toml
 from smc_pin.controllers.state_observer import StateObserver
 from smc_pin.errors import ConfigurationError
 from smc_pin.robot import Robot
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover - Python 3.10
-    import tomli as tomllib
 
 __all__ = ["GainsFile", "constructor_gains", "read_gains", "write_gains"]
 
@@ -135,12 +130,7 @@ def read_gains(path: str | Path) -> GainsFile:
         ConfigurationError: a missing, unreadable or malformed file (the message says what).
     """
     file = Path(path)
-    try:
-        data = tomllib.loads(file.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ConfigurationError(f"cannot read gains file {file}: {exc}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigurationError(f"gains file {file} is not TOML: {exc}") from None
+    data = read_toml(file, "gains file")
     unknown = set(data) - {"controller", "gains", "observer", "notes"}
     if unknown or "controller" not in data or "gains" not in data:
         raise ConfigurationError(

@@ -21,6 +21,7 @@ import pinocchio as pin
 
 from smc_pin.errors import ConfigurationError
 from smc_pin.robot import Robot
+from smc_pin.robot.urdf_tools import _INERTIA_KEYS  # the URDF's names of the inertia's entries
 
 __all__ = ["engine_urdf", "joint_coordinate", "moving_body_links"]
 
@@ -108,15 +109,9 @@ def _write_inertial(link: ET.Element, inertia: pin.Inertia | None) -> None:
     m = np.asarray(inertia.inertia)
     ET.SubElement(inertial, "origin", {"xyz": " ".join(f"{x:.17g}" for x in c), "rpy": "0 0 0"})
     ET.SubElement(inertial, "mass", {"value": f"{float(inertia.mass):.17g}"})
-    keys = {
-        "ixx": (0, 0),
-        "ixy": (0, 1),
-        "ixz": (0, 2),
-        "iyy": (1, 1),
-        "iyz": (1, 2),
-        "izz": (2, 2),
-    }
-    ET.SubElement(inertial, "inertia", {k: f"{m[i, j]:.17g}" for k, (i, j) in keys.items()})
+    ET.SubElement(
+        inertial, "inertia", {k: f"{m[i, j]:.17g}" for k, (i, j) in _INERTIA_KEYS.items()}
+    )
 
 
 def engine_urdf(

@@ -25,18 +25,13 @@ Lambda = [0.5, 2.0]
 from __future__ import annotations
 
 import math
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from smc_pin._toml import read_toml
 from smc_pin.campaign.spec import CampaignSpec
 from smc_pin.errors import ConfigurationError
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover - Python 3.10
-    import tomli as tomllib
 
 __all__ = [
     "CARTESIAN_PARAMETERS",
@@ -108,14 +103,7 @@ class TuningSpec:
         Raises:
             ConfigurationError: unreadable, or a spec `from_dict` rejects.
         """
-        file = Path(path)
-        try:
-            data = tomllib.loads(file.read_text(encoding="utf-8"))
-        except OSError as exc:
-            raise ConfigurationError(f"cannot read tuning spec {file}: {exc}") from None
-        except tomllib.TOMLDecodeError as exc:
-            raise ConfigurationError(f"tuning spec {file} is not TOML: {exc}") from None
-        return cls.from_dict(data, str(file))
+        return cls.from_dict(read_toml(path, "tuning spec"), str(path))
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], source: str = "tuning spec") -> TuningSpec:
