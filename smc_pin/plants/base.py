@@ -38,6 +38,7 @@ class Plant(abc.ABC):
         self.robot = robot
         self._dt = None if dt is None else check_dt(dt, "dt")
         self._t = 0.0
+        self._period: tuple[float, int, float] | None = None  # the last period's substeps
 
     @property
     def nq(self) -> int:
@@ -83,6 +84,9 @@ class Plant(abc.ABC):
         Raises:
             ConfigurationError: if the plant's step does not divide `period`.
         """
+        last = self._period
+        if last is not None and last[0] == period:  # the same period every control step
+            return last[1], last[2]
         period = check_dt(period, "control period")
         if self._dt is None:
             self._dt = period / 10.0
@@ -91,7 +95,16 @@ class Plant(abc.ABC):
             raise ConfigurationError(
                 f"the plant step dt={self._dt} must divide the control period {period}"
             )
+        self._period = (period, n, period / n)
         return n, period / n
+
+    def read(self) -> tuple[np.ndarray, np.ndarray]:
+        """The true `(q (nq,), v (nv,))`, for the caller to read, not to modify.
+
+        The simulator's per-period read: engines that can hand their own arrays without a
+        copy do (`q` and `v` are the copying versions).
+        """
+        return self.q, self.v
 
     def reset(self, q0: npt.ArrayLike, v0: npt.ArrayLike | None = None) -> None:
         """Put the arm at `q0 (nq,)` with velocity `v0 (nv,)` [rad/s] (default zero); t = 0.

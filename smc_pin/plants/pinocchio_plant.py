@@ -98,6 +98,10 @@ class PinocchioPlant(Plant):
             pin.rnea(self.model, self.data, self.robot.check_configuration(q), va, zero)
         )
 
+    def read(self) -> tuple[np.ndarray, np.ndarray]:
+        """The true `(q, v)` without a copy (each step makes new arrays; do not modify them)."""
+        return self._q, self._v
+
     def _set_state(self, q: np.ndarray, v: np.ndarray) -> None:
         self._q, self._v = q.copy(), v.copy()
 

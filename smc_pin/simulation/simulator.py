@@ -22,7 +22,7 @@ from smc_pin._jit import jit
 from smc_pin._validation import as_vector, check_dt
 from smc_pin.controllers import Controller, JointController, TaskController
 from smc_pin.controllers.estimator import StateEstimator
-from smc_pin.errors import ConfigurationError, SimulationError
+from smc_pin.errors import ConfigurationError, InputError, SimulationError
 from smc_pin.plants import INTEGRATORS, Friction, PinocchioPlant, Plant
 from smc_pin.robot import Robot
 from smc_pin.sensing import MeasurementNoise, SensorModel
@@ -216,10 +216,14 @@ def simulate(
             r_eta[k], r_sigma[k] = controller.eta, controller.sigma
             if k == n_steps:
                 break
-            if not np.all(np.isfinite(u)):
-                _raise_bad_torque(robot, t, u)
-            engine.advance(u, dt)
-            q, v = engine.q, engine.v
+            try:
+                engine.advance(u, dt)  # checks the torque before it moves anything
+            except InputError:
+                bad = np.asarray(u, dtype=float)
+                if bad.shape != (nv,) or np.all(np.isfinite(bad)):
+                    raise  # a wrong shape: the controller's error, as the plant words it
+                _raise_bad_torque(robot, t, bad)
+            q, v = engine.read()
             _check_divergence(robot, t + dt, q, v, max_velocity)
             limits.check(t + dt, q)
             bar.update(1)
