@@ -22,7 +22,7 @@ from smc_pin.regressor import (
     identify_base_parameters,
 )
 from smc_pin.robot import Robot, known_robots, load_robot, write_payload_urdf
-from smc_pin.sensing import SensorModel, StateObserver, VelocityFilter
+from smc_pin.sensing import ActuatorModel, SensorModel, StateObserver, VelocityFilter
 from smc_pin.simulation import (
     Friction,
     MeasurementNoise,
@@ -43,6 +43,7 @@ from smc_pin.trajectories import (
 )
 
 __all__ = [
+    "ActuatorModel",
     "BaseParameters",
     "CartesianSMC",
     "CircleTrajectory",

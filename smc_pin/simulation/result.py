@@ -32,6 +32,9 @@ class SimulationResult:
         x_error: Cartesian runs: the plant's true task error `(N, k)` (`p − p_d` [m], and
             `log3(R R_dᵀ)` [rad] in pose mode, LOCAL_WORLD_ALIGNED); `(N, 0)` else. Joint
             fields `q_d`, `v_d`, `q_error` are NaN in Cartesian runs.
+        u_command: the controller's own output at each sample `(N, nv)` [N·m], before the
+            sensor's delay and the actuator (`u` is what acted); `(N, 0)` in results saved
+            before it existed.
         info: free-form description (robot, controller, case), JSON-friendly.
     """
 
@@ -49,6 +52,7 @@ class SimulationResult:
     plant_dt: float
     x: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     x_error: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    u_command: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     info: dict[str, Any] = field(default_factory=dict)
 
     @property

@@ -25,7 +25,7 @@ from smc_pin.controllers.estimator import StateEstimator
 from smc_pin.errors import ConfigurationError, InputError, SimulationError
 from smc_pin.plants import INTEGRATORS, Friction, PinocchioPlant, Plant
 from smc_pin.robot import Robot
-from smc_pin.sensing import MeasurementNoise, SensorModel
+from smc_pin.sensing import ActuatorModel, MeasurementNoise, SensorModel
 from smc_pin.simulation.result import SimulationResult
 
 __all__ = ["INTEGRATORS", "simulate"]
@@ -49,6 +49,7 @@ def simulate(
     noise: MeasurementNoise | None = None,
     sensor: SensorModel | None = None,
     estimator: StateEstimator | None = None,
+    actuator: ActuatorModel | None = None,
     seed: int = 0,
     progress: bool = True,
     max_velocity: float = 1e3,
@@ -60,7 +61,8 @@ def simulate(
     velocity estimate, noise), then the `estimator` if given; the controller steps on what
     comes out, against the reference at `t_k` (at `t_k + estimator.lead` with an estimator that
     predicts); its torque enters the sensor's actuation pipeline, and the torque that comes out
-    of it is held on the plant over `[t_k, t_k+1)`.
+    of it passes the `actuator` (effort clip, lag, rate limit, as the drive would apply it) and
+    is held on the plant over `[t_k, t_k+1)`.
 
     Args:
         plant: the simulated arm: a `Plant` (`PinocchioPlant`, `MujocoPlant`,
@@ -85,6 +87,10 @@ def simulate(
             `sensor=SensorModel(noise=noise)`).
         sensor: what the controller reads and when its torque lands; default exact.
         estimator: turns the sensor's output into the controller's input (reset first).
+        actuator: the drive, on the plant's side: what it does to each torque that lands
+            (`ActuatorModel`); default none. It starts from the torque that holds the arm at
+            `q0` (the plant's `bias_torque(q0, v0)`), as a robot holds itself before the
+            first command; `info["actuator"]` counts the periods at which it acted.
         seed: seed of the measurement noise.
         progress: show a progress bar when the run lasts more than two seconds of wall time.
         max_velocity: a joint speed above this [rad/s] counts as divergence.
@@ -93,8 +99,9 @@ def simulate(
     Returns:
         The run sampled at the control period (`N = round(duration / control_dt) + 1` samples;
         `q`, `v` are the plant's true state, `u[k]` the torque that acts on the plant over
-        `[t_k, t_k+1)` (the one commanded `delay_periods` earlier), `eta[k]` and `sigma[k]`
-        the estimates after the step at `t_k`).
+        `[t_k, t_k+1)` (the one commanded `delay_periods` earlier, as the actuator applied
+        it), `u_command[k]` the controller's own output at `t_k`, `eta[k]` and `sigma[k]` the
+        estimates after the step at `t_k`).
 
     Raises:
         ConfigurationError: mismatched sizes, a plant step that does not divide the control
@@ -136,6 +143,10 @@ def simulate(
     sensing = SensorModel() if sensing is None else sensing
     if not isinstance(sensing, SensorModel):
         raise ConfigurationError(f"sensor must be a SensorModel, got {type(sensing).__name__}")
+    if actuator is not None and not isinstance(actuator, ActuatorModel):
+        raise ConfigurationError(
+            f"actuator must be an ActuatorModel or None, got {type(actuator).__name__}"
+        )
     if estimator is not None and (estimator.nq != robot.nq or estimator.nv != robot.nv):
         raise ConfigurationError(
             f"estimator (nq={estimator.nq}, nv={estimator.nv}) does not fit the plant "
@@ -168,6 +179,7 @@ def simulate(
         "v_d": np.empty((n, nv)),
         "q_error": np.empty((n, nv)),
         "u": np.empty((n, nv)),
+        "u_command": np.empty((n, nv)),
         "s": np.empty((n, nv)),
         "eta": np.empty((n, m)),
         "sigma": np.empty((n, 2)),
@@ -182,11 +194,15 @@ def simulate(
         total=n_steps, desc="simulating", unit="step", delay=2.0, disable=not progress, leave=False
     )
     r_q, r_v, r_qd, r_vd, r_qe = rec["q"], rec["v"], rec["q_d"], rec["v_d"], rec["q_error"]
-    r_u, r_s, r_eta, r_sigma, r_x, r_xe = (
-        rec[key] for key in ("u", "s", "eta", "sigma", "x", "x_error")
+    r_u, r_uc, r_s, r_eta, r_sigma, r_x, r_xe = (
+        rec[key] for key in ("u", "u_command", "s", "eta", "sigma", "x", "x_error")
     )
     vector_space = robot.vector_space
     engine.reset(q, v)
+    drive = None
+    if actuator is not None:
+        drive = actuator.make(nv, dt)
+        drive.reset(engine.bias_torque(q, v))
     try:
         for k in range(n):
             t = k * dt
@@ -200,8 +216,14 @@ def simulate(
             u = controller.step(q_meas, v_meas, ref_ctrl[0], ref_ctrl[1], ref_ctrl[2], dt)
             if estimator is not None:
                 estimator.commanded(u)
+            r_uc[k] = u
             if not exact:
                 u = sense.actuate(u)
+            if drive is not None:
+                bad = np.asarray(u, dtype=float)
+                if bad.shape == (nv,) and not np.all(np.isfinite(bad)):
+                    _raise_bad_torque(robot, t, bad)
+                u = drive.apply(u)
             r_q[k], r_v[k] = q, v
             if joint_space:
                 r_qd[k], r_vd[k] = ref[0], ref[1]
@@ -233,6 +255,14 @@ def simulate(
     described.setdefault("plant", engine.engine)
     if not exact:
         described.setdefault("sensor", _describe(sensing))
+    if drive is not None:
+        activity = drive.activity
+        described["actuator"] = dict(
+            actuator.describe() if actuator is not None else {},
+            periods=activity.periods,
+            clipped=activity.clipped.tolist(),
+            rate_limited=activity.rate_limited.tolist(),
+        )
     return SimulationResult(control_dt=dt, plant_dt=h, info=described, **rec)
 
 
