@@ -106,4 +106,5 @@ def test_simulate_applies_the_drive_on_the_plant_side():
     assert np.max(np.abs(np.diff(res.u_command, axis=0))) / res.control_dt > limit
     info = res.info["actuator"]
     assert info["periods"] == len(res.t)
+    np.testing.assert_allclose(info["held_torque"], hold)
     assert sum(info["rate_limited"]) > 0

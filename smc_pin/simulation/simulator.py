@@ -90,7 +90,8 @@ def simulate(
         actuator: the drive, on the plant's side: what it does to each torque that lands
             (`ActuatorModel`); default none. It starts from the torque that holds the arm at
             `q0` (the plant's `bias_torque(q0, v0)`), as a robot holds itself before the
-            first command; `info["actuator"]` counts the periods at which it acted.
+            first command; `info["actuator"]` holds that torque (`held_torque`) and counts the
+            periods at which the clip and the rate limit acted (`clipped`, `rate_limited`).
         seed: seed of the measurement noise.
         progress: show a progress bar when the run lasts more than two seconds of wall time.
         max_velocity: a joint speed above this [rad/s] counts as divergence.
@@ -200,9 +201,11 @@ def simulate(
     vector_space = robot.vector_space
     engine.reset(q, v)
     drive = None
+    held = np.zeros(nv)
     if actuator is not None:
+        held = engine.bias_torque(q, v)
         drive = actuator.make(nv, dt)
-        drive.reset(engine.bias_torque(q, v))
+        drive.reset(held)
     try:
         for k in range(n):
             t = k * dt
@@ -259,6 +262,7 @@ def simulate(
         activity = drive.activity
         described["actuator"] = dict(
             actuator.describe() if actuator is not None else {},
+            held_torque=held.tolist(),
             periods=activity.periods,
             clipped=activity.clipped.tolist(),
             rate_limited=activity.rate_limited.tolist(),
