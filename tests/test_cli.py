@@ -73,6 +73,8 @@ def test_paper_short_run_writes_metrics_figures_and_results(tmp_path, capsys):
         "rms_deg_after_5s",
         "max_abs_torque",
         "torque_variation_per_s",
+        "max_torque_rate",
+        "rate_limit_share",
         "eta_final",
     }
     assert len(entry["rms_deg_after_5s"]) == 2 and len(entry["eta_final"]) == 3

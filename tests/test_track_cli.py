@@ -29,6 +29,8 @@ CARTESIAN_KEYS = {
     "joint_drift_rad",
     "max_abs_torque",
     "torque_variation_per_s",
+    "max_torque_rate",
+    "rate_limit_share",
     "eta_final",
     "window_start_s",
 }
@@ -66,6 +68,27 @@ def _check_common(metrics, result):
         atol=ROUNDING,
     )
     np.testing.assert_allclose(metrics["eta_final"], result.eta[-1], atol=ROUNDING)
+    # the controller's own output over the whole run, from the held torque when an actuator held
+    u_cmd = result.u_command
+    held = result.info.get("actuator", {}).get("held_torque")
+    if held is not None:
+        u_cmd = np.vstack([held, u_cmd])
+    np.testing.assert_allclose(
+        metrics["max_torque_rate"],
+        np.max(np.abs(np.diff(u_cmd, axis=0)), axis=0) / result.control_dt,
+        rtol=1e-9,
+        atol=ROUNDING,
+    )
+    limit = result.info.get("actuator", {}).get("torque_rate_limit")
+    if limit is None:
+        assert metrics["rate_limit_share"] is None
+    else:
+        rate = np.abs(np.diff(u_cmd, axis=0)) / result.control_dt
+        np.testing.assert_allclose(
+            metrics["rate_limit_share"],
+            np.mean(rate >= (1 - 1e-6) * np.asarray(limit), axis=0),
+            atol=ROUNDING,
+        )
 
 
 def _check_task_errors(metrics, result, pose):

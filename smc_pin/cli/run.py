@@ -138,6 +138,11 @@ def _rounded(values: np.ndarray, scale: float = 1.0) -> list[float]:
     return [float(v) for v in np.round(np.asarray(values) * scale, 6)]
 
 
+def _share(values: np.ndarray) -> list[float] | None:
+    """`rate_limit_share` for JSON: None when no rate limit was known (NaN)."""
+    return None if np.all(np.isnan(values)) else _rounded(values)
+
+
 def _parse_goal(text: str, nq: int) -> np.ndarray:
     try:
         goal = np.array([float(x) for x in text.replace(" ", "").split(",") if x], dtype=float)
@@ -215,24 +220,29 @@ def run_metrics(run_: LoopRun, t_after: float) -> dict[str, Any]:
     }
     window = min(t_after, 0.5 * run_.t_track_end)
     out["window_start_s"] = window
+    rate_limit = run_.limits.torque_rate  # the safety layer's: the share of periods it acts on
     if len(tracked.t) < 4:
         return out
     if tracked.x_error.shape[1]:
-        m = task_metrics(tracked, t_start=window)
+        m = task_metrics(tracked, t_start=window, rate_limit=rate_limit)
         pose = tracked.x_error.shape[1] == 6
         out.update(
             position_rms_mm=round(1e3 * m.position_rms, 6),
             position_max_mm=round(1e3 * m.position_max, 6),
             orientation_rms_deg=round(math.degrees(m.orientation_rms), 6) if pose else None,
             max_abs_torque=_rounded(m.max_abs_torque),
+            max_torque_rate=_rounded(m.max_torque_rate),
+            rate_limit_share=_share(m.rate_limit_share),
         )
     else:
-        j = tracking_metrics(tracked, t_start=window)
+        j = tracking_metrics(tracked, t_start=window, rate_limit=rate_limit)
         out.update(
             rms_deg=_rounded(j.rms_error, 180.0 / math.pi),
             max_deg=_rounded(j.max_error, 180.0 / math.pi),
             max_abs_torque=_rounded(j.max_abs_torque),
             torque_variation_per_s=_rounded(j.torque_variation_per_s),
+            max_torque_rate=_rounded(j.max_torque_rate),
+            rate_limit_share=_share(j.rate_limit_share),
         )
     return out
 

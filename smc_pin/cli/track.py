@@ -136,6 +136,11 @@ def _rounded(values: np.ndarray, scale: float = 1.0) -> list[float]:
     return [float(v) for v in np.round(np.asarray(values) * scale, 6)]
 
 
+def _share(values: np.ndarray) -> list[float] | None:
+    """`rate_limit_share` for JSON: None when no rate limit was known (NaN)."""
+    return None if np.all(np.isnan(values)) else _rounded(values)
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the tracking case, write `metrics.json`, `result.npz` and figures, print a summary."""
     start = time.perf_counter()
@@ -207,6 +212,8 @@ def run(args: argparse.Namespace) -> int:
             joint_drift_rad=run_c.joint_drift,
             max_abs_torque=_rounded(m.max_abs_torque),
             torque_variation_per_s=_rounded(m.torque_variation_per_s),
+            max_torque_rate=_rounded(m.max_torque_rate),
+            rate_limit_share=_share(m.rate_limit_share),
             eta_final=_rounded(m.eta_final),
         )
         result = run_c.result
@@ -245,6 +252,8 @@ def run(args: argparse.Namespace) -> int:
             t_converge_1deg=None if math.isinf(j.t_converge) else j.t_converge,
             max_abs_torque=_rounded(j.max_abs_torque),
             torque_variation_per_s=_rounded(j.torque_variation_per_s),
+            max_torque_rate=_rounded(j.max_torque_rate),
+            rate_limit_share=_share(j.rate_limit_share),
             eta_final=_rounded(j.eta_final),
         )
         result = run_j.result

@@ -4,9 +4,12 @@ from smc_pin.simulation.metrics import (
     TaskMetrics,
     TrackingMetrics,
     chattering_index,
+    command_torque_rates,
     convergence_time,
     periodic_drift,
+    rate_limit_share,
     task_metrics,
+    torque_rate_limit_of,
     tracking_metrics,
 )
 from smc_pin.simulation.result import SimulationResult
@@ -21,10 +24,13 @@ __all__ = [
     "TaskMetrics",
     "TrackingMetrics",
     "chattering_index",
+    "command_torque_rates",
     "convergence_time",
     "periodic_drift",
+    "rate_limit_share",
     "simulate",
     "sinusoidal_disturbance",
     "task_metrics",
+    "torque_rate_limit_of",
     "tracking_metrics",
 ]

@@ -182,7 +182,9 @@ def paper_metrics(result: SimulationResult, t_after: float = 5.0) -> dict[str, A
 
     Keys: `t_converge_1deg` [s] (the time after which every joint stays within 1°),
     `rms_deg_after_5s` [°] per joint, `max_abs_torque` [N·m] per joint,
-    `torque_variation_per_s` [N·m/s] per joint (over t ≥ 5 s), `eta_final`.
+    `torque_variation_per_s` [N·m/s] per joint (over t ≥ 5 s), `max_torque_rate` [N·m/s]
+    per joint (the whole run), `rate_limit_share` per joint (None: no rate limit known),
+    `eta_final`.
     """
     metrics = tracking_metrics(result, t_start=t_after, band=math.radians(1.0))
     t_conv = metrics.t_converge
@@ -191,5 +193,11 @@ def paper_metrics(result: SimulationResult, t_after: float = 5.0) -> dict[str, A
         "rms_deg_after_5s": np.degrees(metrics.rms_error).tolist(),
         "max_abs_torque": metrics.max_abs_torque.tolist(),
         "torque_variation_per_s": metrics.torque_variation_per_s.tolist(),
+        "max_torque_rate": metrics.max_torque_rate.tolist(),
+        "rate_limit_share": (
+            None
+            if np.all(np.isnan(metrics.rate_limit_share))
+            else metrics.rate_limit_share.tolist()
+        ),
         "eta_final": metrics.eta_final.tolist(),
     }
