@@ -11,13 +11,14 @@ import pinocchio as pin
 from smc_pin._validation import as_vector
 from smc_pin.controllers.state_observer import StateObserver
 from smc_pin.errors import ConfigurationError
-from smc_pin.regressor import Regressor
+from smc_pin.regressor import Regressor, SlotineLiRegressor
 from smc_pin.robot import Robot
 
 __all__ = [
     "SensorSpec",
     "auto_estimator",
     "auto_joint_gains",
+    "extra_parameter_scales",
     "observer_bandwidth",
     "parameter_scales",
     "regressor_column_scales",
@@ -120,6 +121,62 @@ def parameter_scales(alpha0: npt.ArrayLike) -> np.ndarray:
     return np.asarray(np.maximum(magnitude, 1e-3 * float(np.max(magnitude))))
 
 
+#: Friction scale of a joint as a share of its effort limit (viscous per rad/s, Coulomb) [1].
+EXTRA_FRICTION_SHARE = 0.01
+
+
+def extra_parameter_scales(
+    regressor: Regressor, scale: npt.ArrayLike, q_ref: npt.ArrayLike | None = None
+) -> np.ndarray:
+    """`scale` `(m,)` with the scales of a `SlotineLiRegressor`'s extras put in.
+
+    The extras' nominal is 0 (the URDF has none), so `parameter_scales` alone would give them
+    its floor. They get the size the term can be expected to reach instead:
+
+    - armature of joint i: `M_ii(q_ref)`, the joint's own inertia in the model [kg·m²] (a
+      rotor's reflected inertia is tens of percent of a wrist joint's on real arms);
+    - viscous and Coulomb friction of joint i: `0.01 τ_i` [N·m·s/rad] and [N·m], `τ_i` the
+      joint's effort limit, or where it has none the RMS of the rigid model's torque `Φ α₀`
+      at joint i over the states of `regressor_column_scales`.
+
+    A scale never drops below the one given. Other regressors: `scale` unchanged.
+    """
+    out = np.array(scale, dtype=float)
+    if not isinstance(regressor, SlotineLiRegressor) or not regressor.extras:
+        return out
+    robot = regressor.robot
+    q0 = robot.neutral() if q_ref is None else as_vector(q_ref, robot.nq, "q_ref")
+    if "armature" in regressor.extras:
+        mass = pin.crba(robot.model, robot.model.createData(), q0)
+        cols = regressor.extra_columns("armature")
+        out[cols] = np.maximum(out[cols], np.diag(mass))
+    friction = [name for name in ("viscous", "coulomb") if name in regressor.extras]
+    if friction:
+        torque = np.array(robot.effort_limit, dtype=float)
+        missing = ~(np.isfinite(torque) & (torque > 0))
+        if np.any(missing):
+            torque[missing] = _rigid_torque_rms(regressor, q0)[missing]
+        for name in friction:
+            cols = regressor.extra_columns(name)
+            out[cols] = np.maximum(out[cols], EXTRA_FRICTION_SHARE * torque)
+    return out
+
+
+def _rigid_torque_rms(regressor: Regressor, q0: np.ndarray, n_samples: int = 32) -> np.ndarray:
+    """RMS of `Φ α₀` per joint `(nv,)` [N·m] over the states of `regressor_column_scales`."""
+    robot = regressor.robot
+    rng = np.random.default_rng(0)
+    alpha0 = regressor.parameters()
+    phi = np.empty((robot.nv, regressor.n_params))
+    acc = np.zeros(robot.nv)
+    for _ in range(n_samples):
+        q = np.asarray(pin.integrate(robot.model, q0, rng.uniform(-0.5, 0.5, robot.nv)))
+        v, v_r, a_r = rng.standard_normal((3, robot.nv))
+        regressor.compute_into(q, v, v_r, a_r, phi)
+        acc += (phi @ alpha0) ** 2
+    return np.sqrt(acc / n_samples)
+
+
 def auto_joint_gains(
     regressor: Regressor,
     control_dt: float,
@@ -138,7 +195,8 @@ def auto_joint_gains(
       term adds at most `min(400, 0.4 / dt)` [1/s] of bandwidth (`layer_bandwidth`);
     - nominal parameters from the controller's URDF; η̂ bounds `abs(α − α₀)`;
     - `η̂(0)_i = 0.02 a_i` and `Γ_i = a_i / (c_i φ)`, `a_i = max(abs(α₀_i), 1e-3 max abs(α₀))`
-      the parameter's scale and `c_i` the RMS of column i of Φ near `q_ref`;
+      the parameter's scale (the extras of a `SlotineLiRegressor`: `extra_parameter_scales`)
+      and `c_i` the RMS of column i of Φ near `q_ref`;
     - torque limits from the URDF's effort limits when every joint has one;
     - with a `sensor` that is not exact, the `StateObserver` of `auto_estimator` as the
       controller's `estimator` (the gains above stay: the observer gives the law the state
@@ -147,7 +205,7 @@ def auto_joint_gains(
     dt = float(control_dt)
     robot = regressor.robot
     alpha0 = regressor.parameters()
-    scale = parameter_scales(alpha0)
+    scale = extra_parameter_scales(regressor, parameter_scales(alpha0), q_ref)
     cols = np.maximum(regressor_column_scales(regressor, q_ref), 1e-9)
     phi = 0.02
     effort = robot.effort_limit

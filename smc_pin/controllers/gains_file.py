@@ -17,7 +17,16 @@ Gamma = [ ... ]
 [observer]                 # optional: the StateObserver in front of the law
 bandwidth = 450.0
 delay_periods = 1
+
+[regressor]                # optional: the regressor the vectors belong to (`describe()`)
+regressor = "SlotineLiRegressor"
+basis = "base"
+extras = ["armature", "viscous", "coulomb"]
+coulomb_epsilon = 0.05
 ```
+
+A file that names its regressor is read only with that regressor (`constructor_gains(...,
+regressor=)`): two regressors with the same number of columns, but other extras, differ.
 """
 
 from __future__ import annotations
@@ -31,6 +40,7 @@ import numpy as np
 from smc_pin._toml import read_toml
 from smc_pin.controllers.state_observer import StateObserver
 from smc_pin.errors import ConfigurationError
+from smc_pin.regressor import Regressor
 from smc_pin.robot import Robot
 
 __all__ = ["GainsFile", "constructor_gains", "read_gains", "write_gains"]
@@ -47,6 +57,8 @@ class GainsFile:
         observer: `{"bandwidth": ω_o, "delay_periods": d}`, or None.
         task: `{"frame": ..., "mode": ...}` for a `CartesianSMC`, else None.
         notes: free-form `[notes]` (how the gains were found), JSON-like.
+        regressor: the regressor's `describe()` (class, basis, extras), or None (files
+            written before it was recorded: only `n_params` is checked).
     """
 
     def __init__(
@@ -58,6 +70,7 @@ class GainsFile:
         observer: dict[str, Any] | None = None,
         task: dict[str, str] | None = None,
         notes: dict[str, Any] | None = None,
+        regressor: dict[str, Any] | None = None,
     ) -> None:
         if kind not in ("JointSMC", "CartesianSMC"):
             raise ConfigurationError(f"kind must be JointSMC or CartesianSMC, got {kind!r}")
@@ -70,6 +83,7 @@ class GainsFile:
         self.observer = None if observer is None else dict(observer)
         self.task = None if task is None else dict(task)
         self.notes = dict(notes or {})
+        self.regressor = None if regressor is None else dict(regressor)
 
 
 def _value(x: Any) -> str:
@@ -116,6 +130,8 @@ def write_gains(path: str | Path, file: GainsFile) -> Path:
     lines += _table("gains", file.gains)
     if file.observer is not None:
         lines += _table("observer", file.observer)
+    if file.regressor is not None:
+        lines += _table("regressor", file.regressor)
     if file.notes:
         lines += _table("notes", file.notes)
     out = Path(path)
@@ -131,11 +147,11 @@ def read_gains(path: str | Path) -> GainsFile:
     """
     file = Path(path)
     data = read_toml(file, "gains file")
-    unknown = set(data) - {"controller", "gains", "observer", "notes"}
+    unknown = set(data) - {"controller", "gains", "observer", "notes", "regressor"}
     if unknown or "controller" not in data or "gains" not in data:
         raise ConfigurationError(
-            f"gains file {file} needs [controller] and [gains] (optional [observer], [notes]); "
-            f"got {sorted(data)}"
+            f"gains file {file} needs [controller] and [gains] (optional [observer], [notes], "
+            f"[regressor]); got {sorted(data)}"
         )
     head = dict(data["controller"])
     try:
@@ -147,20 +163,49 @@ def read_gains(path: str | Path) -> GainsFile:
         for k, v in data["gains"].items()
     }
     return GainsFile(
-        kind, n_params, dt, gains, data.get("observer"), head or None, data.get("notes")
+        kind,
+        n_params,
+        dt,
+        gains,
+        data.get("observer"),
+        head or None,
+        data.get("notes"),
+        data.get("regressor"),
     )
 
 
 def constructor_gains(
-    file: GainsFile, kind: str, robot: Robot, n_params: int, allowed: set[str]
+    file: GainsFile,
+    kind: str,
+    robot: Robot,
+    n_params: int,
+    allowed: set[str],
+    *,
+    regressor: Regressor | None = None,
 ) -> dict[str, Any]:
     """The constructor arguments of `file` for a `kind` on `robot`, its observer built.
 
+    Args:
+        file: the gains file.
+        kind: the controller class' name.
+        robot: the controller's robot.
+        n_params: the regressor's number of columns.
+        allowed: the constructor's argument names.
+        regressor: the controller's regressor: checked against the one the file names.
+
     Raises:
-        ConfigurationError: another kind, vectors for another regressor, or an unknown gain.
+        ConfigurationError: another kind, vectors for another regressor (fewer or more
+            columns, or another basis or extras than the file names), or an unknown gain.
     """
     if file.kind != kind:
         raise ConfigurationError(f"the gains file is for a {file.kind}, not a {kind}")
+    if regressor is not None and file.regressor is not None:
+        mine = regressor.describe()
+        if not _same_regressor(file.regressor, mine):
+            raise ConfigurationError(
+                f"the gains file is for the regressor {file.regressor}, not {mine}: build the "
+                "controller with the regressor the gains were tuned with"
+            )
     if file.n_params != n_params:
         raise ConfigurationError(
             f"the gains file's vectors have {file.n_params} parameters, the regressor "
@@ -178,3 +223,17 @@ def constructor_gains(
             int(file.observer.get("delay_periods", 0)),
         )
     return gains
+
+
+def _same_regressor(recorded: dict[str, Any], mine: dict[str, object]) -> bool:
+    """Whether two `describe()`s name the same regressor (floats to 1e-12 relative)."""
+    if set(recorded) != set(mine):
+        return False
+    for key, value in recorded.items():
+        other = mine[key]
+        if isinstance(value, float) and isinstance(other, float):
+            if not math.isclose(value, other, rel_tol=1e-12):
+                return False
+        elif (list(value) if isinstance(value, tuple) else value) != other:
+            return False
+    return True

@@ -3,9 +3,10 @@
 from smc_pin.regressor.base import Regressor
 from smc_pin.regressor.base_parameters import BaseParameters, identify_base_parameters
 from smc_pin.regressor.paper import PaperRegressor
-from smc_pin.regressor.slotine_li import SlotineLiRegressor
+from smc_pin.regressor.slotine_li import EXTRAS, SlotineLiRegressor
 
 __all__ = [
+    "EXTRAS",
     "BaseParameters",
     "PaperRegressor",
     "Regressor",

@@ -84,6 +84,10 @@ class Regressor(abc.ABC):
         check them once per step).
         """
 
+    def describe(self) -> dict[str, object]:
+        """The regressor as JSON-friendly fields (what a gains file records to name it)."""
+        return {"regressor": type(self).__name__, "basis": self.basis}
+
     @abc.abstractmethod
     def parameters(self, robot: Robot | None = None) -> np.ndarray:
         """The parameter vector α `(n_params,)` of `robot` in this regressor's basis.
