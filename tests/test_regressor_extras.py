@@ -251,3 +251,22 @@ def test_gains_files_name_the_regressor_with_its_extras(tmp_path):
     # JointSMC.from_gains builds the controller with the extras regressor
     ctrl = JointSMC.from_gains(same, path)
     assert ctrl.eta.shape == (reg.n_params,)
+
+
+def test_cartesian_smc_takes_the_extras_regressor():
+    from smc_pin.controllers import CartesianSMC
+    from smc_pin.trajectories import CircleTrajectory
+    from smc_pin.trajectories.cartesian import frame_pose
+
+    robot = cached_robot("ur5")
+    q = robot.home()
+    reg = SlotineLiRegressor(robot, "base", EXTRAS)
+    frame = robot.end_effector_frame
+    ctrl = CartesianSMC.auto(reg, frame, "pose", 1e-3, q_ref=q)
+    eta0 = ctrl.eta.copy()
+    ref = CircleTrajectory.from_pose(frame_pose(robot, q, frame), 0.05, 0.5, plane="xy")
+    res = simulate(robot, ctrl, ref, 0.5, q0=q, friction=Friction(0.5, 0.3), progress=False)
+    assert np.all(np.isfinite(res.u)) and res.eta.shape[1] == reg.n_params
+    assert np.max(np.linalg.norm(res.x_error[-100:, :3], axis=1)) < 1e-3  # [m]
+    cols = reg.extra_columns("viscous")
+    assert np.all(res.eta[-1, cols] >= eta0[cols]) and np.any(res.eta[-1, cols] > eta0[cols])
