@@ -56,6 +56,14 @@ class Controller(abc.ABC):
     def reset(self) -> None:
         """Return to the initial state (initial estimates, zero sliding variable)."""
 
+    def hold(self, u0: npt.ArrayLike) -> None:  # noqa: B027 - only rate-aware laws need it
+        """The torque `u0 (nv,)` [N·m] the drive holds before the first period.
+
+        A controller built for an actuator with a rate limit starts its torque from it (the
+        robot's measured torque, or the plant's `bias_torque(q0)` in simulation); others
+        ignore it.
+        """
+
     @property
     def s(self) -> np.ndarray:
         """The sliding variable `(nv,)` [rad/s] of the last step (zeros if none)."""

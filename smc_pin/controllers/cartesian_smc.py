@@ -31,7 +31,7 @@ from smc_pin.controllers.estimator import StateEstimator, lead_task_reference
 from smc_pin.controllers.gains import SensorSpec, auto_joint_gains
 from smc_pin.controllers.gains_file import constructor_gains, read_gains
 from smc_pin.controllers.law import RobustGains
-from smc_pin.controllers.smc_base import SlidingModeController
+from smc_pin.controllers.smc_base import ActuatorSpec, SlidingModeController
 from smc_pin.controllers.task_space import (
     _NOT_ROTATION,
     TaskSpace,
@@ -69,7 +69,8 @@ class CartesianSMC(SlidingModeController, TaskController):
             configuration at the first step after construction or `reset()`.
         posture_gain: k_n > 0 [1/s].
         layer_bandwidth, layer_inertia, inertia_scaled, torque_limit, adaptive, eta_max,
-            leakage, estimator: as for `JointSMC`.
+            leakage, estimator, actuator, feedback_limit, disturbance_feedforward,
+            torque_bandwidth: as for `JointSMC`.
 
     Raises:
         ConfigurationError: on an unknown mode, bad axes, bad gains.
@@ -102,6 +103,10 @@ class CartesianSMC(SlidingModeController, TaskController):
         eta_max: npt.ArrayLike | None = None,
         leakage: float = 0.0,
         estimator: StateEstimator | None = None,
+        actuator: ActuatorSpec | None = None,
+        feedback_limit: npt.ArrayLike | None = None,
+        disturbance_feedforward: bool = False,
+        torque_bandwidth: float | None = None,
     ) -> None:
         super().__init__(
             regressor,
@@ -119,6 +124,10 @@ class CartesianSMC(SlidingModeController, TaskController):
             eta_max=eta_max,
             leakage=leakage,
             estimator=estimator,
+            actuator=actuator,
+            feedback_limit=feedback_limit,
+            disturbance_feedforward=disturbance_feedforward,
+            torque_bandwidth=torque_bandwidth,
         )
         self.task = TaskSpace(
             self.robot,
@@ -151,6 +160,7 @@ class CartesianSMC(SlidingModeController, TaskController):
         control_dt: float = 1e-3,
         *,
         sensor: SensorSpec | None = None,
+        actuator: ActuatorSpec | None = None,
         **overrides: Any,
     ) -> CartesianSMC:
         """Gains from the model and the control period, as `JointSMC.auto` (docs/gains.md).
@@ -159,13 +169,16 @@ class CartesianSMC(SlidingModeController, TaskController):
         torque limits are those of `JointSMC.auto` (Λ applies to the task error); the posture
         gain is `min(5, 0.005 / dt)` [1/s]. Overrides win; `q_ref` sets where the regressor's
         column scales are measured. `sensor` (a `SensorModel`) builds the delay-compensating
-        observer in, as for `JointSMC.auto`.
+        observer in, as for `JointSMC.auto`; `actuator` makes it rate-aware, as there (the
+        joint reaching-velocity bound aside: the task reference has none).
         """
         if isinstance(regressor, Robot):
             regressor = SlotineLiRegressor(regressor, "base")
         dt = check_dt(control_dt, "control_dt")
         q_ref = overrides.pop("q_ref", None)
-        gains = auto_joint_gains(regressor, dt, q_ref=q_ref, sensor=sensor)
+        gains = auto_joint_gains(regressor, dt, q_ref=q_ref, sensor=sensor, actuator=actuator)
+        gains.pop("max_reaching_velocity", None)
+        gains.pop("reaching_bandwidth", None)
         gains["posture_gain"] = min(5.0, 0.005 / dt)
         allowed = set(inspect.signature(cls.__init__).parameters) - {"self", "regressor"}
         unknown = set(overrides) - allowed

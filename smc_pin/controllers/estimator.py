@@ -59,6 +59,12 @@ class StateEstimator(abc.ABC):
     def commanded(self, u: npt.ArrayLike) -> None:  # noqa: B027 - optional for estimators
         """Record the torque `(nv,)` [N·m] commanded this period (model-based estimators)."""
 
+    def hold(self, u0: npt.ArrayLike) -> None:  # noqa: B027 - optional for estimators
+        """The torque `(nv,)` [N·m] acting before the first command (model-based estimators).
+
+        It stays until the next `hold` (a `reset` keeps it): the torque a drive holds at rest.
+        """
+
 
 def lead_joint_reference(
     robot: Robot, q_d: npt.ArrayLike, v_d: npt.ArrayLike, a_d: npt.ArrayLike, lead: float

@@ -2,26 +2,48 @@
 
 from __future__ import annotations
 
-from typing import Any, Protocol
+import math
+from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
 from smc_pin._validation import as_vector
-from smc_pin.controllers.state_observer import StateObserver
+from smc_pin.controllers.smc_base import ActuatorSpec, resolve_actuator
+from smc_pin.controllers.state_observer import StateObserver, observer_gains
 from smc_pin.errors import ConfigurationError
 from smc_pin.regressor import Regressor
 from smc_pin.robot import Robot
 
 __all__ = [
+    "NOISE_SHARE",
+    "REACHING_BANDWIDTH",
+    "REACHING_VELOCITY",
+    "TORQUE_BANDWIDTH",
+    "RateAwareDesign",
     "SensorSpec",
     "auto_estimator",
     "auto_joint_gains",
     "observer_bandwidth",
+    "observer_noise_gains",
     "parameter_scales",
+    "rate_aware_design",
     "regressor_column_scales",
 ]
+
+NOISE_SHARE = 0.2
+"""The share of the rate budget `τ̇_max T` the encoder noise may take, per joint and period (std)."""
+
+REACHING_VELOCITY = 0.05
+"""v̄ [rad/s]: the largest velocity `Λ q̃` asks for in a rate-aware `auto` (after the governor)."""
+
+TORQUE_BANDWIDTH = 300.0
+"""The rate-aware law's torque state follows its demand through a first-order lag of this
+bandwidth [rad/s] (and by at most `τ̇_max T` per period)."""
+
+REACHING_BANDWIDTH = 4.0
+"""ω [rad/s] of the rate-aware `auto`'s `ReachingGovernor` (lowered for large errors)."""
 
 
 class SensorSpec(Protocol):
@@ -87,6 +109,103 @@ def auto_estimator(
     return StateObserver(robot, control_dt, observer_bandwidth(control_dt), delay)
 
 
+def observer_noise_gains(bandwidth: float, control_dt: float) -> tuple[float, float]:
+    """How much position noise the observer passes into its estimates, period to period.
+
+    For white position noise of standard deviation σ [rad] on the measurement, the standard
+    deviation of the change of `v̂` over a period is `g_v σ` [rad/s] and that of `ŵ` is `g_w σ`
+    [rad/s²]; returns `(g_v, g_w)`. From the impulse response of the observer's linear error
+    dynamics (`observer_gains`), 4000 periods long (the poles are inside `exp(−0.005)`).
+
+    Args:
+        bandwidth: ω_o > 0 [rad/s].
+        control_dt: T > 0 [s].
+    """
+    T = float(control_dt)
+    l1, l2, l3 = observer_gains(bandwidth, T)
+    A = np.array([[1.0, 1.0, 0.5], [0.0, 1.0, 1.0], [0.0, 0.0, 1.0]])
+    gain = np.array([l1, l2, l3])
+    x = gain.copy()  # the scaled estimate (q̂, T v̂, T² ŵ) after a unit noise sample
+    prev = np.zeros(3)
+    acc_v = acc_w = 0.0
+    for _ in range(4000):
+        dv, dw = x[1] - prev[1], x[2] - prev[2]
+        acc_v += dv * dv
+        acc_w += dw * dw
+        prev = x
+        pred = A @ x
+        x = pred - gain * pred[0]
+    return math.sqrt(acc_v) / T, math.sqrt(acc_w) / (T * T)
+
+
+class RateAwareDesign(NamedTuple):
+    """Per-joint gains that keep the encoder noise within a drive's rate budget.
+
+    Attributes:
+        k: feedback bandwidth per unit inertia `(nv,)` [1/s] (`K_d = L diag(k) Lᵀ`).
+        Lambda: Λ `(nv,)` [1/s].
+        bandwidth: the observer's bandwidth per joint `(nv,)` [rad/s].
+        noise_torque: the predicted standard deviation of the torque's change over a period
+            from the encoder noise `(nv,)` [N·m].
+        budget: the rate budget per period `τ̇_max T` `(nv,)` [N·m].
+    """
+
+    k: np.ndarray
+    Lambda: np.ndarray
+    bandwidth: np.ndarray
+    noise_torque: np.ndarray
+    budget: np.ndarray
+
+
+def rate_aware_design(
+    inertia_diagonal: npt.ArrayLike,
+    control_dt: float,
+    rate_limit: npt.ArrayLike,
+    position_resolution: float | None,
+    *,
+    noise_share: float = NOISE_SHARE,
+) -> RateAwareDesign:
+    """Observer bandwidth and feedback gain per joint from the encoder, the gains and the drive.
+
+    The encoder's quantization (step r, noise `r/√12`) reaches the torque through the
+    observer's `v̂` (times `K_d`) and its disturbance estimate `ŵ` (the feedforward `M ŵ`):
+    per joint j, the torque changes over a period by about
+    `M_jj (r/√12) (k_j g_v(ω_j) + g_w(ω_j))` (`observer_noise_gains`). The largest `ω_j`
+    (capped at `observer_bandwidth(T)`), with `k_j = min(ω_j, 0.5 / T)`, for which that stays
+    below `noise_share · τ̇_max,j T` is chosen; `Λ_j = 0.3 k_j` (at most `0.1 / T`). Light
+    distal joints get the full bandwidth, heavy proximal ones what their rate budget allows.
+
+    Args:
+        inertia_diagonal: `M_jj` of the controller's model at the reference pose `(nv,)`
+            [kg·m²].
+        control_dt: T [s].
+        rate_limit: τ̇_max `(nv,)` [N·m/s].
+        position_resolution: the encoder step r [rad], or None (exact positions: the cap).
+        noise_share: the budget's share the noise may take (std per period).
+    """
+    T = float(control_dt)
+    m_diag = np.asarray(inertia_diagonal, dtype=float)
+    budget = np.asarray(rate_limit, dtype=float) * T
+    sigma = 0.0 if position_resolution is None else float(position_resolution) / math.sqrt(12.0)
+    top = observer_bandwidth(T)
+    grid = np.unique(np.concatenate([np.geomspace(20.0, top, 40), [top]]))
+    table = [(w, *observer_noise_gains(w, T)) for w in grid]
+    nv = m_diag.shape[0]
+    k, band, noise = np.empty(nv), np.empty(nv), np.empty(nv)
+    for j in range(nv):
+        chosen = table[0]
+        for entry in table:
+            w, gv, gw = entry
+            kj = min(w, 0.5 / T)
+            if m_diag[j] * sigma * (kj * gv + gw) <= noise_share * budget[j]:
+                chosen = entry
+        w, gv, gw = chosen
+        band[j], k[j] = w, min(w, 0.5 / T)
+        noise[j] = m_diag[j] * sigma * (k[j] * gv + gw)
+    lam = np.minimum(0.3 * k, 0.1 / T)
+    return RateAwareDesign(k, lam, band, noise, budget)
+
+
 def regressor_column_scales(
     regressor: Regressor,
     q_ref: npt.ArrayLike | None = None,
@@ -126,6 +245,7 @@ def auto_joint_gains(
     *,
     q_ref: npt.ArrayLike | None = None,
     sensor: SensorSpec | None = None,
+    actuator: ActuatorSpec | None = None,
 ) -> dict[str, Any]:
     """Every gain of `JointSMC` from the model and the control period `dt` [s].
 
@@ -143,6 +263,15 @@ def auto_joint_gains(
     - with a `sensor` that is not exact, the `StateObserver` of `auto_estimator` as the
       controller's `estimator` (the gains above stay: the observer gives the law the state
       they were chosen for).
+
+    With an `actuator` that limits the torque rate (`ActuatorModel.franka()`), the law is made
+    rate-aware (docs/gains.md, "Rate-aware gains"): the torque is a state that moves by at most
+    `τ̇_max T` per period from the torque held; per joint, the observer bandwidth and `K_d`
+    are those of `rate_aware_design` (the encoder noise kept to a tenth of the rate budget),
+    with `Λ_j = 0.3 k_j` and the layer bandwidth at the smallest `k_j`; the observer is always
+    built (exact sensing included: it supplies the disturbance estimate) and its disturbance
+    estimate fed forward (`− M(q) ŵ`); the reaching velocity is bounded at
+    `REACHING_VELOCITY`; the effort limit is the smaller of the URDF's and the drive's.
     """
     dt = float(control_dt)
     robot = regressor.robot
@@ -152,7 +281,7 @@ def auto_joint_gains(
     phi = 0.02
     effort = robot.effort_limit
     has_limits = bool(np.all(effort > 0) and np.all(np.isfinite(effort)))
-    return {
+    gains: dict[str, Any] = {
         "Lambda": min(100.0, 0.1 / dt),
         "Kd": min(500.0, 0.5 / dt),
         "inertia_scaled": True,
@@ -165,3 +294,25 @@ def auto_joint_gains(
         "torque_limit": effort if has_limits else None,
         "estimator": auto_estimator(robot, dt, sensor),
     }
+    if actuator is None:
+        return gains
+    rate = resolve_actuator(robot, gains["torque_limit"], actuator)[1]
+    gains["actuator"] = actuator
+    if rate is None:  # an effort limit only: the law clips, the gains stay
+        return gains
+    q0 = robot.neutral() if q_ref is None else as_vector(q_ref, robot.nq, "q_ref")
+    inertia = np.asarray(pin.crba(robot.model, robot.model.createData(), q0))
+    resolution = None if sensor is None else sensor.position_resolution
+    delay = 0 if sensor is None else int(sensor.delay_periods)
+    design = rate_aware_design(np.diag(inertia), dt, rate, resolution)
+    gains.update(
+        Lambda=design.Lambda,
+        Kd=design.k,
+        layer_bandwidth=float(np.min(design.k)),
+        estimator=StateObserver(robot, dt, design.bandwidth, delay),
+        disturbance_feedforward=True,
+        max_reaching_velocity=REACHING_VELOCITY,
+        reaching_bandwidth=REACHING_BANDWIDTH,
+        torque_bandwidth=TORQUE_BANDWIDTH,
+    )
+    return gains

@@ -9,20 +9,25 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+import pinocchio as pin
 
-from smc_pin._validation import check_dt
+from smc_pin._validation import as_vector, check_dt
 from smc_pin.controllers.base import JointController
 from smc_pin.controllers.estimator import StateEstimator, lead_joint_reference
 from smc_pin.controllers.gains import SensorSpec, auto_joint_gains
 from smc_pin.controllers.gains_file import constructor_gains, read_gains
 from smc_pin.controllers.joint_reference import JointReference
 from smc_pin.controllers.law import RobustGains
-from smc_pin.controllers.smc_base import SlidingModeController
+from smc_pin.controllers.reaching import ReachingGovernor
+from smc_pin.controllers.smc_base import ActuatorSpec, SlidingModeController
 from smc_pin.errors import ConfigurationError
 from smc_pin.regressor import Regressor, SlotineLiRegressor
 from smc_pin.robot import Robot
 
-__all__ = ["JointSMC"]
+__all__ = ["REACHING_RATE_SHARE", "JointSMC"]
+
+REACHING_RATE_SHARE = 0.25
+"""The share of the drive's torque-rate limit the reaching governor's initial jerk may use."""
 
 
 class JointSMC(SlidingModeController, JointController):
@@ -58,6 +63,23 @@ class JointSMC(SlidingModeController, JointController):
         leakage: beyond the paper: σ-modification rate [1/s] (0: none); docs/safety.md.
         estimator: a `StateEstimator` between the measurement and the law (see
             `SlidingModeController`); `auto(..., sensor=...)` builds one.
+        actuator: the drive (`smc_pin.sensing.ActuatorModel`): its effort and rate limits
+            bound the torque at every period, the start included (see
+            `SlidingModeController`).
+        max_reaching_velocity: beyond the paper: v̄ [rad/s], scalar or `(nv,)`, the largest
+            velocity `Λ q̃` may ask for (a bounded reaching phase; `JointReference`). None:
+            unbounded.
+        reaching_bandwidth: beyond the paper: ω [rad/s] of the `ReachingGovernor` that
+            closes the error found at the first step along a smooth, monotone path (with an
+            actuator's rate limit, ω is lowered so that the path's jerk asks for at most
+            `REACHING_RATE_SHARE` of it). None: the law closes it directly.
+        feedback_limit: beyond the paper: the largest feedback torque per joint [N·m]
+            (`BoundEstimationLaw`); None: unbounded.
+        disturbance_feedforward: beyond the paper: add `− M(q) ŵ`, the estimator's
+            disturbance estimate (a `StateObserver`'s ŵ [rad/s²]) as a torque.
+        torque_bandwidth: beyond the paper, with an actuator's rate limit: the torque state
+            follows the law's demand through a first-order lag of this bandwidth [rad/s]
+            before the rate limit (None: at once).
 
     Raises:
         ConfigurationError: if Λ or K_d is not positive definite (the message says which), or
@@ -82,6 +104,12 @@ class JointSMC(SlidingModeController, JointController):
         eta_max: npt.ArrayLike | None = None,
         leakage: float = 0.0,
         estimator: StateEstimator | None = None,
+        actuator: ActuatorSpec | None = None,
+        max_reaching_velocity: npt.ArrayLike | None = None,
+        reaching_bandwidth: float | None = None,
+        feedback_limit: npt.ArrayLike | None = None,
+        disturbance_feedforward: bool = False,
+        torque_bandwidth: float | None = None,
     ) -> None:
         super().__init__(
             regressor,
@@ -99,8 +127,23 @@ class JointSMC(SlidingModeController, JointController):
             eta_max=eta_max,
             leakage=leakage,
             estimator=estimator,
+            actuator=actuator,
+            feedback_limit=feedback_limit,
+            disturbance_feedforward=disturbance_feedforward,
+            torque_bandwidth=torque_bandwidth,
         )
-        self._ref = JointReference(self.robot, Lambda)
+        self._ref = JointReference(self.robot, Lambda, max_reaching_velocity)
+        rate = self.law.torque_rate_limit
+        self.governor = (
+            None
+            if reaching_bandwidth is None
+            else ReachingGovernor(
+                self.nv,
+                reaching_bandwidth,
+                None if rate is None else REACHING_RATE_SHARE * rate,
+            )
+        )
+        self._governor_data = self._model.createData()
         # the law reads them in place
         self._v_r, self._a_r, self._s = self._ref.v_r, self._ref.a_r, self._ref.s
 
@@ -111,6 +154,7 @@ class JointSMC(SlidingModeController, JointController):
         control_dt: float = 1e-3,
         *,
         sensor: SensorSpec | None = None,
+        actuator: ActuatorSpec | None = None,
         **overrides: Any,
     ) -> JointSMC:
         """Gains picked from the model and the control period (see docs/gains.md).
@@ -123,6 +167,10 @@ class JointSMC(SlidingModeController, JointController):
                 returned controller meets its targets when its `step` gets exactly what the
                 sensor delivers, the torque landing `sensor.delay_periods` later. A sensor
                 that is not exact builds a delay-compensating `StateObserver` into it.
+            actuator: the drive (a `smc_pin.sensing.ActuatorModel`): with a rate limit, the
+                returned controller's own output respects the drive's effort and rate limits
+                at every period, the start included (from the torque given to `hold`), by
+                the rate-aware gains of docs/gains.md.
             **overrides: any constructor argument (`Lambda`, `Kd`, `Gamma`, `eta0`,
                 `boundary_layer`, `robust`, `nominal`), or `q_ref`, the configuration `(nq,)`
                 at which the inertia is taken (default: neutral). Overrides win.
@@ -131,7 +179,7 @@ class JointSMC(SlidingModeController, JointController):
             regressor = SlotineLiRegressor(regressor, "base")
         dt = check_dt(control_dt, "control_dt")
         q_ref = overrides.pop("q_ref", None)
-        gains = auto_joint_gains(regressor, dt, q_ref=q_ref, sensor=sensor)
+        gains = auto_joint_gains(regressor, dt, q_ref=q_ref, sensor=sensor, actuator=actuator)
         allowed = set(inspect.signature(cls.__init__).parameters) - {"self", "regressor"}
         unknown = set(overrides) - allowed
         if unknown:
@@ -173,9 +221,11 @@ class JointSMC(SlidingModeController, JointController):
         return np.array(self._ref.q_error)
 
     def reset(self) -> None:
-        """Restore the initial bound estimates and σ̂; zero s and q̃."""
+        """Restore the initial bound estimates and σ̂; zero s and q̃; re-arm the governor."""
         super().reset()
         self._ref.reset()
+        if self.governor is not None:
+            self.governor.reset()
 
     # --- the control period ----------------------------------------------------------------
     def step(
@@ -207,9 +257,36 @@ class JointSMC(SlidingModeController, JointController):
         if estimator is not None:  # the reference is checked before the estimator moves
             q_d, v_d, a_d = lead_joint_reference(self.robot, q_d, v_d, a_d, estimator.lead)
             q, v = estimator.update(q, v)
+        governor = self.governor
+        if governor is not None:
+            q_d, v_d, a_d = self._governed(governor, q, v, q_d, v_d, a_d)
         # q̃, q̇_r = q̇_d − Λ q̃ (6), q̈_r = q̈_d − Λ q̃̇, s = q̃̇ + Λ q̃ = q̇ − q̇_r (4)
         qa, va = self._ref.update(q, v, q_d, v_d, a_d)[:2]
         u = self._apply_law(qa, va, h)  # (8)-(10)
         if estimator is not None:
             estimator.commanded(u)
+        if governor is not None:
+            governor.advance(h)
         return u
+
+    def _governed(
+        self,
+        governor: ReachingGovernor,
+        q: npt.ArrayLike,
+        v: npt.ArrayLike,
+        q_d: npt.ArrayLike,
+        v_d: npt.ArrayLike,
+        a_d: npt.ArrayLike,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The governed reference `(q_d ⊕ e, q̇_d + ė, q̈_d + ë)`; starts the governor."""
+        robot, model = self.robot, self._model
+        qa, va = as_vector(q, robot.nq, "q"), as_vector(v, robot.nv, "v")
+        qd, vd = as_vector(q_d, robot.nq, "q_d"), as_vector(v_d, robot.nv, "v_d")
+        ad = as_vector(a_d, robot.nv, "a_d")
+        if not governor.started:
+            error = np.asarray(pin.difference(model, qd, qa))
+            inertia = np.diag(np.asarray(pin.crba(model, self._governor_data, qa)))
+            governor.start(error, va - vd, inertia)
+        e, de, dde = governor.offset
+        q_g = qd + e if robot.vector_space else np.asarray(pin.integrate(model, qd, e))
+        return q_g, vd + de, ad + dde

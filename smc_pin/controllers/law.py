@@ -39,7 +39,7 @@ from smc_pin._jit import jit
 from smc_pin._validation import as_gain_matrix, as_positive_vector
 from smc_pin.errors import ConfigurationError
 
-__all__ = ["BoundEstimationLaw", "RobustGains", "sat"]
+__all__ = ["BoundEstimationLaw", "RobustGains", "TorqueRateLimiter", "sat"]
 
 
 def sat(x: npt.ArrayLike, out: np.ndarray | None = None) -> np.ndarray:
@@ -104,6 +104,20 @@ class BoundEstimationLaw:
         leakage: beyond the paper: σ-modification `η̂̇ = Γ abs(y) − leakage (η̂ − η̂(0))`
             [1/s]; with noise the estimates then stay bounded (ultimate boundedness replaces
             the asymptotic result of Theorem 1). 0: the paper's law.
+        torque_rate_limit: beyond the paper, for real drives: τ̇_max `(nv,)` or scalar
+            [N·m/s]. The torque is then a state that moves toward the law's demand by at most
+            `τ̇_max dt` per period from the torque held (`hold`), and the adaptation is frozen
+            in a period where it had to (conditional integration: no windup against the rate
+            limit). None: no limit.
+        feedback_limit: beyond the paper: `(nv,)` or scalar [N·m], the largest feedback torque
+            `K_d s` (with the robust terms) per joint, the vector scaled down as a whole to fit:
+            with a rate-limited torque, the feedback must not ask for changes the torque state
+            cannot follow (the loop `s → K_d s → τ̇` would otherwise lose stability through
+            the rate limit's lag). None: unbounded.
+        torque_bandwidth: beyond the paper, with `torque_rate_limit`: the torque state moves
+            toward the demand by the share `1 − exp(−ω_τ dt)` per period (a first-order lag
+            of bandwidth ω_τ [rad/s], which filters what noise the demand carries), then by at
+            most `τ̇_max dt`. None: the whole way (rate limit only).
 
     Raises:
         ConfigurationError: on a gain of the wrong shape, a non-positive rate or thickness, or
@@ -127,6 +141,9 @@ class BoundEstimationLaw:
         adaptive: bool = True,
         eta_max: npt.ArrayLike | None = None,
         leakage: float = 0.0,
+        torque_rate_limit: npt.ArrayLike | None = None,
+        feedback_limit: npt.ArrayLike | None = None,
+        torque_bandwidth: float | None = None,
     ) -> None:
         n, m = n_joints, n_params
         self.n_joints, self.n_params = n, m
@@ -152,6 +169,11 @@ class BoundEstimationLaw:
         )
         limit = (
             None if torque_limit is None else as_positive_vector(torque_limit, n, "torque_limit")
+        )
+        rate_limit = (
+            None
+            if torque_rate_limit is None
+            else as_positive_vector(torque_rate_limit, n, "torque_rate_limit")
         )
         if alpha0 is not None:
             a0 = np.asarray(alpha0, dtype=float)
@@ -197,6 +219,18 @@ class BoundEstimationLaw:
         if limit is not None:
             self.torque_limit = self._per_joint[_LIMIT]
             self.torque_limit[:] = limit
+        self.torque_rate_limit: np.ndarray | None = None
+        if rate_limit is not None:
+            self.torque_rate_limit = self._per_joint[_RATE_LIMIT]
+            self.torque_rate_limit[:] = rate_limit
+        self.held = self._per_joint[_HELD]
+        self._held0: np.ndarray | None = None
+        self.feedforward = self._per_joint[_FEED]
+        self.feedback = self._per_joint[_FB]
+        self.feedback_limit: np.ndarray | None = None
+        if feedback_limit is not None:
+            self.feedback_limit = self._per_joint[_FB_LIMIT]
+            self.feedback_limit[:] = as_positive_vector(feedback_limit, n, "feedback_limit")
         self.robust = robust
         self.adaptive = bool(adaptive)
         self.leakage = float(leakage)
@@ -205,6 +239,8 @@ class BoundEstimationLaw:
         diag = float(kd[0, 0])
         self._kd_scalar = diag if np.array_equal(kd, diag * np.eye(n)) else None
         self.saturated = False
+        self.rate_limited = False
+        self.feedback_limited = False
 
         flags, scalars = self._flags, self._scalars
         flags[_HAS_LAYER] = layer is not None
@@ -216,7 +252,19 @@ class BoundEstimationLaw:
         flags[_WIDEN] = self.layer_bandwidth is not None
         flags[_SCALE_GAINS] = self.inertia_scaled
         flags[_KD_IS_SCALAR] = self._kd_scalar is not None
+        flags[_HAS_RATE] = rate_limit is not None
+        flags[_HAS_FB_LIMIT] = feedback_limit is not None
         scalars[_LEAKAGE] = self.leakage
+        if torque_bandwidth is not None and not (
+            np.isfinite(torque_bandwidth) and torque_bandwidth > 0
+        ):
+            raise ConfigurationError(
+                f"torque_bandwidth must be None or > 0 [rad/s], got {torque_bandwidth!r}"
+            )
+        if torque_bandwidth is not None and rate_limit is None:
+            raise ConfigurationError("torque_bandwidth needs a torque_rate_limit")
+        self.torque_bandwidth = None if torque_bandwidth is None else float(torque_bandwidth)
+        scalars[_TORQUE_BW] = self.torque_bandwidth or 0.0
         scalars[_BANDWIDTH] = self.layer_bandwidth or 0.0
         scalars[_KD_SCALAR] = self._kd_scalar or 0.0
         if robust is not None:
@@ -226,7 +274,7 @@ class BoundEstimationLaw:
         self.reset()
 
     def reset(self) -> None:
-        """Restore η̂(0), σ̂(0) and clear `Phi_T_s` and `s_phi`."""
+        """Restore η̂(0), σ̂(0), the torque given to `hold` (if any); clear `Phi_T_s`, `s_phi`."""
         self.eta[:] = self.eta0
         if self.robust is not None:
             self.sigma[:] = (self.robust.sigma0, self.robust.sigma1)
@@ -235,6 +283,33 @@ class BoundEstimationLaw:
         self.Phi_T_s[:] = 0.0
         self.s_phi[:] = 0.0
         self.saturated = False
+        self.rate_limited = False
+        if self._held0 is None:
+            self.held[:] = 0.0
+            self._flags[_HELD_KNOWN] = 0
+        else:
+            self.held[:] = self._held0
+            self._flags[_HELD_KNOWN] = 1
+
+    @property
+    def held_known(self) -> bool:
+        """Whether the torque held before the next period is known (`hold` or a past period)."""
+        return bool(self._flags[_HELD_KNOWN])
+
+    def hold(self, u0: np.ndarray, *, keep: bool = True) -> None:
+        """The torque `u0 (nv,)` [N·m] the drive holds before the next period.
+
+        With a `torque_rate_limit`, the next torque starts from it. `keep` also makes it the
+        torque `reset` returns to (the start of a run); `keep=False` only sets it now (a
+        controller without a torque given takes its model's bias torque at the first state).
+        """
+        held = np.asarray(u0, dtype=float)
+        if self.torque_limit is not None:
+            held = np.clip(held, -self.torque_limit, self.torque_limit)
+        self.held[:] = held
+        self._flags[_HELD_KNOWN] = 1
+        if keep:
+            self._held0 = held.copy()
 
     def set_inertia(self, M: np.ndarray, *, gains: bool = True) -> None:
         """Take the model's inertia `M` `(nv, nv)` [kg·m²] at the current configuration.
@@ -293,7 +368,9 @@ class BoundEstimationLaw:
         )
         if status < 0:
             raise ConfigurationError("the inertia matrix is not positive definite")
-        self.saturated = status == 1
+        self.saturated = (status & 1) == 1
+        self.rate_limited = (status & 2) == 2
+        self.feedback_limited = (status & 4) == 4
         return out
 
 
@@ -304,12 +381,12 @@ _N_MATS = 6
 # (_P_ROWS, m) per-parameter rows: constants, state (η̂, y = Φᵀ s) and scratch
 _GAMMA, _ETA0, _ALPHA0, _ETA_MAX, _ETA, _Y, _EPS, _W, _RATE = range(9)
 _P_ROWS = 9
-# (_J_ROWS, nv) per-joint rows: constants, state (s_φ) and scratch
-_PHI, _LIMIT, _S_PHI, _SAT_S = range(4)
-_J_ROWS = 4
+# (_J_ROWS, nv) per-joint rows: constants, state (s_φ, the held torque) and scratch
+_PHI, _LIMIT, _S_PHI, _SAT_S, _RATE_LIMIT, _HELD, _FB_LIMIT, _FEED, _FB = range(9)
+_J_ROWS = 9
 # scalars: constants and the robust state (σ̂0, σ̂1)
-_LEAKAGE, _BANDWIDTH, _KD_SCALAR, _ZETA0, _ZETA1, _SIGMA0, _SIGMA1 = range(7)
-_N_SCALARS = 7
+_LEAKAGE, _BANDWIDTH, _KD_SCALAR, _ZETA0, _ZETA1, _SIGMA0, _SIGMA1, _TORQUE_BW = range(8)
+_N_SCALARS = 8
 # flags (0 or 1)
 (
     _HAS_LAYER,
@@ -321,8 +398,11 @@ _N_SCALARS = 7
     _WIDEN,
     _SCALE_GAINS,
     _KD_IS_SCALAR,
-) = range(9)
-_N_FLAGS = 9
+    _HAS_RATE,
+    _HELD_KNOWN,
+    _HAS_FB_LIMIT,
+) = range(12)
+_N_FLAGS = 12
 
 
 @jit
@@ -402,9 +482,9 @@ def _torque_kernel(
     """One period of the law: the torque into `out`, then the adaptation over `dt`.
 
     Implements eqs. (8)–(10), (17)–(21), (29)–(31) (see the module docstring). `M` `(nv, nv)`
-    is this step's inertia, or `(0, 0)` to keep the last. Returns 0, 1 when the torque was
-    scaled down to the limits (no adaptation then), or −1 when `M` is not positive definite
-    (nothing changed).
+    is this step's inertia, or `(0, 0)` to keep the last. Returns 0; or a sum of 1 when the
+    torque was scaled down to the limits and 2 when it was rate-limited (no adaptation then);
+    or −1 when `M` is not positive definite (nothing changed).
     """
     n, m = Phi.shape
     if M.shape[0] == n and not _set_inertia(M, mats, flags, scalars, True):
@@ -440,20 +520,38 @@ def _torque_kernel(
             w[i] = np.sign(y[i])
         s_fb = s
 
-    # u = Φ (α₀ − η̂ ⊙ w) − K_d s_fb   [− σ̂0 s_fb − σ̂1 sgn(s) or sat(s/φ)]
+    # u = Φ α₀ − (K_d s_fb − Φ ψ [+ σ̂0 s_fb + σ̂1 sgn(s) or sat(s/φ)]), ψ = −η̂ ⊙ w
     nominal = flags[_NOMINAL] == 1
     alpha0 = per_param[_ALPHA0]
     for i in range(m):
-        w[i] = (alpha0[i] if nominal else 0.0) - eta[i] * w[i]  # w now holds the coefficients
-    for j in range(n):
+        w[i] = -eta[i] * w[i]  # w now holds ψ
+    fb = per_joint[_FB]
+    for j in range(n):  # the feedback on s: K_d s_fb − Φ ψ [+ σ̂0 s_fb + σ̂1 sgn(s)]
         acc = 0.0
-        for i in range(m):
-            acc += Phi[j, i] * w[i]
         for k in range(n):
-            acc -= kd[j, k] * s_fb[k]
+            acc += kd[j, k] * s_fb[k]
+        for i in range(m):
+            acc -= Phi[j, i] * w[i]
         if robust:
             switch = sat_s[j] if layer else np.sign(s[j])
-            acc -= scalars[_SIGMA0] * s_fb[j] + scalars[_SIGMA1] * switch
+            acc += scalars[_SIGMA0] * s_fb[j] + scalars[_SIGMA1] * switch
+        fb[j] = acc
+    status = 0
+    if flags[_HAS_FB_LIMIT] == 1:  # a bounded reaching torque, scaled as a whole vector
+        fb_limit = per_joint[_FB_LIMIT]
+        over = 0.0
+        for j in range(n):
+            over = max(over, abs(fb[j]) / fb_limit[j])
+        if over > 1.0:
+            for j in range(n):
+                fb[j] /= over
+            status = 4  # no adaptation while the feedback is bounded
+    feed = per_joint[_FEED]  # a feedforward torque (zeros unless given)
+    for j in range(n):
+        acc = feed[j] - fb[j]
+        if nominal:
+            for i in range(m):
+                acc += Phi[j, i] * alpha0[i]
         out[j] = acc
 
     if flags[_HAS_LIMIT] == 1:
@@ -466,9 +564,21 @@ def _torque_kernel(
             # the torque compensates, and destabilise light distal joints
             for j in range(n):
                 out[j] /= excess
-            return 1  # anti-windup: no adaptation while the torque is saturated
-    if flags[_ADAPTIVE] == 0:
-        return 0
+            status += 1  # anti-windup: no adaptation while the torque is saturated
+    if flags[_HAS_RATE] == 1:
+        if flags[_HELD_KNOWN] == 0:  # no held torque known: start from the demand
+            per_joint[_HELD][:] = out
+            flags[_HELD_KNOWN] = 1
+        bw = scalars[_TORQUE_BW]
+        if bw > 0.0:  # a first-order torque state: τ moves a share of the way per period
+            share = 1.0 - np.exp(-bw * dt)
+            held = per_joint[_HELD]
+            for j in range(n):
+                out[j] = held[j] + share * (out[j] - held[j])
+        if _slew(out, per_joint[_HELD], per_joint[_RATE_LIMIT], dt):
+            status += 2  # conditional integration: no windup against the rate limit
+    if status != 0 or flags[_ADAPTIVE] == 0:
+        return status
 
     # adaptation: η̂̇ = Γ abs(Φᵀ s_fb) [− leakage (η̂ − η̂0)], σ̂̇0 = ζ0 ‖s_fb‖², σ̂̇1 = ζ1 ‖s_fb‖
     gamma, eta0, rate = per_param[_GAMMA], per_param[_ETA0], per_param[_RATE]
@@ -497,6 +607,96 @@ def _torque_kernel(
         scalars[_SIGMA0] += dt * scalars[_ZETA0] * norm_sq
         scalars[_SIGMA1] += dt * scalars[_ZETA1] * np.sqrt(norm_sq)
     return 0
+
+
+@jit
+def _slew(out: np.ndarray, held: np.ndarray, rate: np.ndarray, dt: float) -> bool:
+    """Move `held` toward `out` by at most `rate dt` per joint, and copy it into `out`.
+
+    The torque state of a rate-aware law: `τ_k = τ_{k−1} + Δ / max(1, max_j abs(Δ_j) /
+    (τ̇_max,j T))`, `Δ = u − τ_{k−1}`: the change is scaled as a whole vector, as the effort
+    limit scales the torque (clipping joint by joint would turn the change's direction, and
+    with it the coupling the torque compensates). Returns True when it was scaled.
+    """
+    excess = 0.0
+    for j in range(out.shape[0]):
+        excess = max(excess, abs(out[j] - held[j]) / (rate[j] * dt))
+    limited = excess > 1.0
+    for j in range(out.shape[0]):
+        change = out[j] - held[j]
+        if limited:
+            change /= excess
+        held[j] += change
+        out[j] = held[j]
+    return limited
+
+
+class TorqueRateLimiter:
+    """The torque state of a rate-aware controller: the baselines' share of the law above.
+
+    Per period, `τ = clip(τ_held + clip(u − τ_held, ±τ̇_max T), ±τ_max)`; the computed
+    torque, the classic SMC and Slotine–Li use it so that every law meets the same drive.
+
+    Args:
+        n_joints: nv.
+        torque_rate_limit: τ̇_max > 0 `(nv,)` or scalar [N·m/s].
+        torque_limit: τ_max > 0 `(nv,)` [N·m] the held torque is clipped to, or None.
+
+    Raises:
+        ConfigurationError: a non-positive limit or a wrong shape.
+    """
+
+    def __init__(
+        self,
+        n_joints: int,
+        torque_rate_limit: npt.ArrayLike,
+        torque_limit: npt.ArrayLike | None = None,
+    ) -> None:
+        self.n_joints = int(n_joints)
+        self.torque_rate_limit = as_positive_vector(
+            torque_rate_limit, self.n_joints, "torque_rate_limit"
+        )
+        self.torque_limit = (
+            None
+            if torque_limit is None
+            else as_positive_vector(torque_limit, self.n_joints, "torque_limit")
+        )
+        self.held = np.zeros(self.n_joints)
+        self._held0: np.ndarray | None = None
+        self.known = False
+        self.rate_limited = False
+
+    def hold(self, u0: npt.ArrayLike, *, keep: bool = True) -> None:
+        """The torque `(nv,)` [N·m] held before the next period (`keep`: also after `reset`)."""
+        held = np.asarray(u0, dtype=float).reshape(self.n_joints)
+        if self.torque_limit is not None:
+            held = np.clip(held, -self.torque_limit, self.torque_limit)
+        self.held[:] = held
+        self.known = True
+        if keep:
+            self._held0 = held.copy()
+
+    def reset(self) -> None:
+        """Back to the torque given to `hold` (unknown if none)."""
+        self.rate_limited = False
+        if self._held0 is None:
+            self.held[:] = 0.0
+            self.known = False
+        else:
+            self.held[:] = self._held0
+            self.known = True
+
+    def apply(self, u: np.ndarray, dt: float) -> bool:
+        """Limit the demand `u (nv,)` [N·m] in place to what the drive can follow this period.
+
+        The first period without a known held torque starts from `u` itself. Returns True
+        when the rate limit acted on any joint.
+        """
+        if not self.known:
+            self.held[:] = u
+            self.known = True
+        self.rate_limited = bool(_slew(u, self.held, self.torque_rate_limit, float(dt)))
+        return self.rate_limited
 
 
 @jit

@@ -9,10 +9,13 @@ buffers and the read-only state.
 from __future__ import annotations
 
 from collections.abc import Mapping
+from typing import Protocol
 
 import numpy as np
 import numpy.typing as npt
+import pinocchio as pin
 
+from smc_pin._validation import as_vector
 from smc_pin.controllers.base import Controller
 from smc_pin.controllers.estimator import StateEstimator
 from smc_pin.controllers.inertia import ModelInertia
@@ -22,11 +25,51 @@ from smc_pin.regressor import Regressor
 from smc_pin.robot import Robot
 
 __all__ = [
+    "ActuatorSpec",
     "SlidingModeController",
+    "resolve_actuator",
     "resolve_nominal",
     "resolve_robust",
     "resolve_torque_limit",
 ]
+
+
+class ActuatorSpec(Protocol):
+    """What a rate-aware controller reads of a drive: `smc_pin.sensing.ActuatorModel` has it."""
+
+    def effort_vector(self, nv: int) -> np.ndarray | None:
+        """τ_max `(nv,)` [N·m], or None."""
+
+    def rate_vector(self, nv: int) -> np.ndarray | None:
+        """τ̇_max `(nv,)` [N·m/s], or None."""
+
+
+def resolve_actuator(
+    robot: Robot, torque_limit: str | npt.ArrayLike | None, actuator: ActuatorSpec | None
+) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """`(torque limit, torque rate limit)` `(nv,)` for a controller driving `actuator`.
+
+    The torque limit is the smaller of `torque_limit` (see `resolve_torque_limit`) and the
+    drive's effort limit; the rate limit is the drive's (None: none).
+
+    Raises:
+        ConfigurationError: `actuator` is not an `ActuatorModel`-like object, or its limits
+            do not fit the arm.
+    """
+    limit = resolve_torque_limit(robot, torque_limit)
+    if actuator is None:
+        return limit, None
+    try:
+        effort = actuator.effort_vector(robot.nv)
+        rate = actuator.rate_vector(robot.nv)
+    except AttributeError:
+        raise ConfigurationError(
+            "actuator must be a smc_pin.sensing.ActuatorModel (effort_vector, rate_vector), "
+            f"got {actuator!r}"
+        ) from None
+    if effort is not None:
+        limit = effort if limit is None else np.minimum(limit, effort)
+    return limit, rate
 
 
 def resolve_torque_limit(robot: Robot, limit: str | npt.ArrayLike | None) -> np.ndarray | None:
@@ -112,6 +155,11 @@ class SlidingModeController(Controller):
         estimator: a `StateEstimator` run on the measured state before every step (and told
             every torque); one that predicts (`lead > 0`) also moves the reference ahead by
             its lead. `auto(..., sensor=...)` builds the one its gains assume.
+        actuator: the drive (`smc_pin.sensing.ActuatorModel`), or None. Its effort limit
+            tightens `torque_limit`; its rate limit makes the torque a state that moves by at
+            most `τ̇_max T` per period from the torque held (`hold`; without it, the model's
+            bias torque at the first state), with the adaptation frozen in a period where it
+            had to (no windup). The estimator is told the torque so limited, the one applied.
 
     Raises:
         ConfigurationError: on a gain of the wrong shape, or a K_d that is not positive
@@ -135,6 +183,10 @@ class SlidingModeController(Controller):
         eta_max: npt.ArrayLike | None = None,
         leakage: float = 0.0,
         estimator: StateEstimator | None = None,
+        actuator: ActuatorSpec | None = None,
+        feedback_limit: npt.ArrayLike | None = None,
+        disturbance_feedforward: bool = False,
+        torque_bandwidth: float | None = None,
     ) -> None:
         if not isinstance(regressor, Regressor):
             raise ConfigurationError(
@@ -151,6 +203,8 @@ class SlidingModeController(Controller):
             )
         self.estimator = estimator
         nv, m = regressor.nv, regressor.n_params
+        limit, rate = resolve_actuator(regressor.robot, torque_limit, actuator)
+        self.actuator = actuator
         self.law = BoundEstimationLaw(
             nv,
             m,
@@ -163,11 +217,21 @@ class SlidingModeController(Controller):
             layer_bandwidth=layer_bandwidth,
             layer_inertia=layer_inertia,
             inertia_scaled=inertia_scaled,
-            torque_limit=resolve_torque_limit(regressor.robot, torque_limit),
+            torque_limit=limit,
             adaptive=adaptive,
             eta_max=eta_max,
             leakage=leakage,
+            torque_rate_limit=rate,
+            feedback_limit=feedback_limit,
+            torque_bandwidth=torque_bandwidth,
         )
+        if disturbance_feedforward and not hasattr(estimator, "disturbance"):
+            raise ConfigurationError(
+                "disturbance_feedforward needs an estimator with a disturbance estimate "
+                "(a StateObserver)"
+            )
+        self.disturbance_feedforward = bool(disturbance_feedforward)
+        self._full_inertia = ModelInertia(self.robot) if disturbance_feedforward else None
         self._model = self.robot.model
         self._inertia = ModelInertia(self.robot) if inertia_scaled else None
         self._v_r = np.zeros(nv)
@@ -175,6 +239,7 @@ class SlidingModeController(Controller):
         self._s = np.zeros(nv)
         self._phi = np.empty((nv, m))
         self._tau = np.empty(nv)
+        self._bias_data = self._model.createData()
 
     # --- read-only state -------------------------------------------------------------------
     @property
@@ -217,6 +282,31 @@ class SlidingModeController(Controller):
         """Whether the last torque was scaled down to the torque limit."""
         return self.law.saturated
 
+    @property
+    def rate_limited(self) -> bool:
+        """Whether the last torque was held back by the actuator's rate limit."""
+        return self.law.rate_limited
+
+    @property
+    def torque_rate_limit(self) -> np.ndarray | None:
+        """τ̇_max `(nv,)` [N·m/s] the output respects (None: no rate limit)."""
+        limit = self.law.torque_rate_limit
+        return None if limit is None else np.array(limit)
+
+    def hold(self, u0: npt.ArrayLike) -> None:
+        """The torque `u0 (nv,)` [N·m] the drive holds before the first period.
+
+        The rate-limited torque starts from it (and returns to it on `reset`); the estimator
+        takes it as the torque acting before the first command.
+
+        Raises:
+            InputError: a wrong shape or a non-finite value.
+        """
+        held = as_vector(u0, self.nv, "u0")
+        self.law.hold(held)
+        if self.estimator is not None:
+            self.estimator.hold(self.law.held)
+
     def reset(self) -> None:
         """Restore the initial bound estimates and σ̂; zero s, q̇_r and q̈_r."""
         self.law.reset()
@@ -248,6 +338,13 @@ class SlidingModeController(Controller):
         `s = q̇ − q̇_r`.
         """
         self.regressor.compute_into(q, v, self._v_r, self._a_r, self._phi)
+        law = self.law
+        if law.torque_rate_limit is not None and not law.held_known:
+            # no held torque given: the model's bias torque at the first state
+            law.hold(pin.rnea(self._model, self._bias_data, q, v, np.zeros(self.nv)), keep=False)
         M = None if self._inertia is None else self._inertia.upper(q)
+        if self._full_inertia is not None:  # − M(q) ŵ: the acceleration the model misses
+            w_hat = self.estimator.disturbance  # type: ignore[union-attr]
+            np.matmul(self._full_inertia(q), -w_hat, out=law.feedforward)
         self.law.torque(self._phi, self._s, dt, self._tau, M)
         return np.array(self._tau)

@@ -64,7 +64,8 @@ class StateObserver(StateEstimator):
         robot: the controller's model of the arm (the observer's `pin.aba`).
         control_dt: the control period T [s].
         bandwidth: ω_o [rad/s], the observer's poles at `exp(−ω_o T)`; must be below
-            `0.7 / T` (the poles stay in (0.5, 1)).
+            `0.7 / T` (the poles stay in (0.5, 1)). A scalar, or one per joint `(nv,)` (the
+            error dynamics are placed joint by joint).
         delay_periods: d ≥ 0, the periods between computing a torque and its landing.
 
     Raises:
@@ -75,14 +76,24 @@ class StateObserver(StateEstimator):
         self,
         robot: Robot,
         control_dt: float,
-        bandwidth: float = 200.0,
+        bandwidth: float | npt.ArrayLike = 200.0,
         delay_periods: int = 0,
     ) -> None:
         self.control_dt = check_dt(control_dt, "control_dt")
-        if not (math.isfinite(bandwidth) and 0 < bandwidth <= 0.7 / self.control_dt):
+        band = np.asarray(bandwidth, dtype=float)
+        top = 0.7 / self.control_dt
+        if (
+            band.ndim > 1
+            or not (np.all(np.isfinite(band)) and np.all(band > 0))
+            or np.any(band > top)
+        ):
             raise ConfigurationError(
-                f"observer bandwidth must be in (0, {0.7 / self.control_dt:g}] rad/s (0.7 / T), "
-                f"got {bandwidth!r}"
+                f"observer bandwidth must be in (0, {top:g}] rad/s (0.7 / T), a scalar or one "
+                f"per joint, got {bandwidth!r}"
+            )
+        if band.ndim == 1 and band.shape != (robot.nv,):
+            raise ConfigurationError(
+                f"observer bandwidth has {band.size} entries; the arm has nv = {robot.nv}"
             )
         if int(delay_periods) != delay_periods or delay_periods < 0:
             raise ConfigurationError(
@@ -90,9 +101,14 @@ class StateObserver(StateEstimator):
             )
         self.robot = robot
         self.nq, self.nv = robot.nq, robot.nv
-        self.bandwidth = float(bandwidth)
+        self.bandwidth: float | np.ndarray = float(band) if band.ndim == 0 else band.copy()
         self.delay_periods = int(delay_periods)
-        self.gains = observer_gains(self.bandwidth, self.control_dt)
+        # (3,) for one bandwidth, (3, nv) for one per joint: l₁, l₂, l₃ broadcast over joints
+        self.gains = (
+            observer_gains(float(band), self.control_dt)
+            if band.ndim == 0
+            else np.stack([observer_gains(float(b), self.control_dt) for b in band], axis=1)
+        )
         self._model = robot.model
         self._data = robot.model.createData()
         self._vector_space = robot.vector_space
@@ -101,6 +117,7 @@ class StateObserver(StateEstimator):
         self._w = np.zeros(self.nv)
         # torques commanded, oldest first: [u_{k-1-d}, ..., u_{k-1}] once full
         self._history: deque[np.ndarray] = deque(maxlen=self.delay_periods + 1)
+        self._held = np.zeros(self.nv)  # acting before the first command (`hold`)
         self._started = False
 
     @property
@@ -129,7 +146,7 @@ class StateObserver(StateEstimator):
         hist = self._history
         # hist[-1] = u_{k-1}; the one acting over [t_{k-1}, t_k) is u_{k-1-d}
         j = len(hist) - 1 - self.delay_periods + i
-        return hist[j] if 0 <= j < len(hist) else np.zeros(self.nv)
+        return hist[j] if 0 <= j < len(hist) else self._held
 
     def _predict(
         self, q: np.ndarray, v: np.ndarray, u: np.ndarray
@@ -172,6 +189,14 @@ class StateObserver(StateEstimator):
         for i in range(1, self.delay_periods + 1):
             q_lead, v_lead = self._predict(q_lead, v_lead, self._applied(i))
         return q_lead.copy(), v_lead.copy()
+
+    def hold(self, u0: npt.ArrayLike) -> None:
+        """The torque `(nv,)` [N·m] acting before the first command (default zero).
+
+        It stays until the next `hold` (`reset` keeps it). Raises `InputError` on a wrong
+        shape or a non-finite value.
+        """
+        self._held = as_vector(u0, self.nv, "u0").copy()
 
     def commanded(self, u: npt.ArrayLike) -> None:
         """Record the torque `(nv,)` [N·m] commanded this period."""
