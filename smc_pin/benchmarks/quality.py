@@ -27,7 +27,14 @@ from smc_pin.controllers import (
     SlotineLiAdaptive,
     TaskComputedTorque,
 )
-from smc_pin.controllers.gains import auto_joint_gains, parameter_scales
+from smc_pin.controllers.cartesian_smc import task_space_gains
+from smc_pin.controllers.gains import (
+    TORQUE_BANDWIDTH,
+    SensorSpec,
+    auto_joint_gains,
+    parameter_scales,
+)
+from smc_pin.controllers.smc_base import ActuatorSpec
 from smc_pin.errors import ConfigurationError
 from smc_pin.regressor import PaperRegressor, SlotineLiRegressor
 from smc_pin.robot import Robot, load_robot
@@ -159,41 +166,70 @@ def _paper_controllers(robot: Robot) -> dict[str, Controller]:
 
 
 def _arm_controllers(
-    robot: Robot, q_home: np.ndarray, cartesian: bool, reg: SlotineLiRegressor | None = None
+    robot: Robot,
+    q_home: np.ndarray,
+    cartesian: bool,
+    reg: SlotineLiRegressor | None = None,
+    *,
+    actuator: ActuatorSpec | None = None,
+    sensor: SensorSpec | None = None,
 ) -> dict[str, Controller]:
+    """The arms' controllers, each with its gains (`CONTROLLER_GAINS`).
+
+    `actuator` (and the `sensor` the rate-aware gains assume) give every law the same drive:
+    the rate-aware `auto` gains for the SMCs, the torque state of `TorqueRateLimiter` for the
+    others (docs/gains.md).
+    """
     reg = SlotineLiRegressor(robot, "base") if reg is None else reg  # campaigns reuse theirs
     alpha0 = reg.parameters()
     worst = reg.parameters(payload_past_last_joint(robot, ARM_CLASSIC_SIZED_KG))
     eta = 1.5 * np.abs(worst - alpha0)
     omega = 20.0
+    rate_aware = actuator is not None and actuator.rate_vector(robot.nv) is not None
+    drive: dict[str, Any] = (
+        {"actuator": actuator, "torque_bandwidth": TORQUE_BANDWIDTH}
+        if rate_aware
+        else {"actuator": actuator}
+    )
     if cartesian:
         frame = robot.end_effector_frame
-        smc = CartesianSMC.auto(reg, frame, "pose", 1e-3, q_ref=q_home)
-        gains = auto_joint_gains(reg, 1e-3, q_ref=q_home)
+        smc = CartesianSMC.auto(
+            reg, frame, "pose", 1e-3, q_ref=q_home, sensor=sensor, actuator=actuator
+        )
+        gains = task_space_gains(
+            auto_joint_gains(reg, 1e-3, q_ref=q_home, sensor=sensor, actuator=actuator),
+            robot,
+            actuator,
+        )
         gains.update(eta0=eta, Gamma=1.0, posture_gain=smc.posture_gain)
         classic = CartesianSMC(reg, frame, "pose", adaptive=False, **gains)
         return {
             "SMC bound estimation": smc,
             "classic SMC": classic,
             "task computed torque": TaskComputedTorque(
-                robot, frame, "pose", Kp=omega**2, Kd=2 * omega, torque_limit="urdf"
+                robot, frame, "pose", Kp=omega**2, Kd=2 * omega, torque_limit="urdf", **drive
             ),
         }
-    gains = auto_joint_gains(reg, 1e-3, q_ref=q_home)
+    gains = auto_joint_gains(reg, 1e-3, q_ref=q_home, sensor=sensor, actuator=actuator)
     gains.pop("Gamma")
     gains.pop("eta0")
     scale = parameter_scales(alpha0)
+    root_k = np.sqrt(np.broadcast_to(np.asarray(gains["Kd"], dtype=float), (robot.nv,)))
     return {
-        "SMC bound estimation": JointSMC.auto(reg, 1e-3, q_ref=q_home),
+        "SMC bound estimation": JointSMC.auto(
+            reg, 1e-3, q_ref=q_home, sensor=sensor, actuator=actuator
+        ),
         "classic SMC": ClassicSMC(reg, eta=eta, **gains),
-        "computed torque": ComputedTorque(robot, omega**2, 2 * omega, torque_limit="urdf"),
+        "computed torque": ComputedTorque(robot, omega**2, 2 * omega, torque_limit="urdf", **drive),
         "Slotine-Li adaptive": SlotineLiAdaptive(
             reg,
             gains["Lambda"],
-            gains["Kd"] * ModelInertia(robot)(q_home),
+            root_k[:, None] * ModelInertia(robot)(q_home) * root_k[None, :],
             0.05 * scale**2,
             alpha0="urdf",
             torque_limit="urdf",
+            max_reaching_velocity=gains.get("max_reaching_velocity"),
+            **drive,
         ),
     }
 

@@ -15,6 +15,19 @@ paper arm: the paper's 0.5 kg load at the tip of link 2), control at 1 kHz, the 
 10 kHz; worst-joint RMS and max error over `t ≥ 3 s` of 6 s. Cartesian: a 5 cm-radius circle at
 0.5 Hz from `home`, pose mode, an unknown 1 kg payload; position RMS and max over `t ≥ 2 s`
 of 5 s.
+
+Every cell drives the arm through a drive with a torque-rate limit of 1000 N·m/s (libfranka's
+`kMaxTorqueRate`; Panda: `ActuatorModel.franka()`, 87/12 N·m), applied on the plant's side, and
+every law is built for it (`actuator=`): the rate-aware `auto` for the SMCs, the torque state of
+`TorqueRateLimiter` for the others. Each row reports the controller's own output over the
+whole run: its max torque rate (worst joint, the start included from the held torque) and the
+share of periods at the rate limit. Beyond the table of engines and sensings (scenario
+`tracking`), on MuJoCo under realistic sensing: the joint scenario at 500 Hz (a UR's direct
+torque interface); `reaching`: sinusoids of 0.3 rad at 0.25 Hz with phases 0.9·i about `home`,
+the arm starting at rest at home (up to 0.29 rad off the path), worst-joint RMS over
+`t ≥ 3 s` of 6 s and the largest error of the run against the largest initial one; `rotor`:
+the Panda joint scenario with rotor inertia 0.1 kg·m², damping 1 N·m·s/rad and Coulomb friction
+0.5 N·m on every joint in MuJoCo, none of it known to the controllers.
 """
 
 from __future__ import annotations
@@ -33,18 +46,18 @@ import pinocchio as pin
 
 from smc_pin.benchmarks.quality import _arm_controllers
 from smc_pin.controllers import CartesianSMC, Controller, JointSMC, StateEstimator
-from smc_pin.controllers.gains import observer_bandwidth
-from smc_pin.controllers.state_observer import StateObserver
+from smc_pin.controllers.gains import auto_joint_gains
 from smc_pin.errors import SmcPinError
-from smc_pin.plants import ENGINES, make_plant
+from smc_pin.plants import ENGINES, Friction, make_plant
 from smc_pin.regressor import SlotineLiRegressor
 from smc_pin.robot import Robot, load_robot
-from smc_pin.sensing import SensorModel
+from smc_pin.sensing import FRANKA_TORQUE_RATE_LIMIT, ActuatorModel, SensorModel
 from smc_pin.simulation import simulate, task_metrics, tracking_metrics
 from smc_pin.simulation.tracking import payload_past_last_joint
 from smc_pin.trajectories import CircleTrajectory, SinusoidTrajectory, frame_pose
 
 __all__ = [
+    "SCENARIOS",
     "VALIDATION_ARMS",
     "VALIDATION_CONTROLLERS",
     "VALIDATION_TARGETS",
@@ -57,6 +70,14 @@ __all__ = [
 ]
 
 VALIDATION_ARMS = ("ur5", "panda", "xarm7", "z1", "su_leung_2link")
+TARGET_ARMS = ("ur5", "panda", "z1", "xarm7")
+SCENARIOS = ("tracking", "reaching", "rotor")
+ROTOR_ARMATURE = 0.1
+"""The `rotor` scenario's rotor inertia on every joint [kg·m²] (unknown to the controllers)."""
+ROTOR_FRICTION = Friction(viscous=1.0, coulomb=0.5)
+"""The `rotor` scenario's damping [N·m·s/rad] and Coulomb friction [N·m] on every joint."""
+RATE_LIMIT = FRANKA_TORQUE_RATE_LIMIT
+"""The drive's torque-rate limit in every cell [N·m/s]."""
 CARTESIAN_ARMS = ("panda", "ur5")
 SENSINGS = ("exact", "realistic")
 NO_OBSERVER = "SMC, no observer"
@@ -68,18 +89,27 @@ VALIDATION_CONTROLLERS = (
     "computed torque",
     "task computed torque",
 )
-#: (text, space, arms, limit [deg or mm]) on MuJoCo, realistic sensing, the SMC
+#: (text, space, scenario, control_dt, arms, limit [deg or mm]) on MuJoCo, realistic sensing, SMC
 _ON_MUJOCO = "MuJoCo, realistic sensing, SMC:"
-VALIDATION_TARGETS: tuple[tuple[str, str, tuple[str, ...], float], ...] = (
-    (f"{_ON_MUJOCO} worst-joint RMS <= 0.5 deg", "joint", ("ur5", "panda", "z1"), 0.5),
-    (f"{_ON_MUJOCO} worst-joint RMS <= 1.0 deg", "joint", ("xarm7",), 1.0),
-    (f"{_ON_MUJOCO} pose-circle position RMS <= 0.3 mm", "cartesian", CARTESIAN_ARMS, 0.3),
-)
+VALIDATION_TARGETS: tuple[tuple[str, str, str, float, tuple[str, ...], float], ...] = (
+    (f"{_ON_MUJOCO} 1 kHz worst-joint RMS <= 0.1 deg", "joint", "tracking", 1e-3,
+     ("ur5", "panda", "z1"), 0.1),
+    (f"{_ON_MUJOCO} 1 kHz worst-joint RMS <= 0.5 deg", "joint", "tracking", 1e-3, ("xarm7",), 0.5),
+    (f"{_ON_MUJOCO} 500 Hz worst-joint RMS <= 0.2 deg", "joint", "tracking", 2e-3,
+     ("ur5", "panda", "z1"), 0.2),
+    (f"{_ON_MUJOCO} 500 Hz worst-joint RMS <= 1.0 deg", "joint", "tracking", 2e-3, ("xarm7",), 1.0),
+    (f"{_ON_MUJOCO} pose-circle position RMS <= 0.3 mm", "cartesian", "tracking", 1e-3,
+     CARTESIAN_ARMS, 0.3),
+    (f"{_ON_MUJOCO} reaching, RMS after 3 s <= 0.5 deg", "joint", "reaching", 1e-3, TARGET_ARMS,
+     0.5),
+    (f"{_ON_MUJOCO} rotor inertia and friction, RMS <= 0.25 deg", "joint", "rotor", 1e-3,
+     ("panda",), 0.25),
+)  # fmt: skip
 
 
 @dataclass(frozen=True)
 class ValidationSpec:
-    """One cell to run: a space, an arm, an engine, a sensing and a controller."""
+    """One cell to run: a space, an arm, an engine, a sensing, a controller, a scenario, a rate."""
 
     space: str
     arm: str
@@ -88,6 +118,8 @@ class ValidationSpec:
     controller: str
     duration: float
     t_after: float
+    scenario: str = "tracking"
+    control_dt: float = 1e-3
 
 
 @dataclass(frozen=True)
@@ -109,6 +141,13 @@ class ValidationCell:
             [N·m/s].
         unit: `"deg"` or `"mm"`.
         wall_s: the run's wall time [s].
+        scenario: `"tracking"`, `"reaching"` or `"rotor"` (module docstring).
+        control_dt: the control period [s].
+        max_torque_rate: the controller's own output, max abs(Δu)/T over the whole run and
+            the joints, the start included (from the torque the drive held) [N·m/s].
+        rate_limit_share: the largest share over the joints of the periods at the rate limit.
+        excursion: the largest joint error of the run over the largest initial one (joint
+            space; NaN in Cartesian space).
     """
 
     space: str
@@ -124,6 +163,11 @@ class ValidationCell:
     chattering: float
     unit: str
     wall_s: float
+    scenario: str = "tracking"
+    control_dt: float = 1e-3
+    max_torque_rate: float = math.nan
+    rate_limit_share: float = math.nan
+    excursion: float = math.nan
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-friendly fields (NaN as None)."""
@@ -137,6 +181,10 @@ def validation_specs(
     arms: Sequence[str] | None = None,
 ) -> list[ValidationSpec]:
     """Every cell of the table (`quick`: ur5 and the paper arm, 2 s runs, no Cartesian).
+
+    Beyond engine × sensing × arm × controller (`tracking`), on MuJoCo under realistic sensing
+    (not `quick`): the SMC at 500 Hz, the `reaching` scenario (every joint controller) on ur5,
+    panda, z1 and xarm7, and the `rotor` scenario on the Panda.
 
     Args:
         quick: the smoke run.
@@ -158,6 +206,27 @@ def validation_specs(
                     specs.append(
                         ValidationSpec("joint", arm, engine, sensing, ctrl, duration, t_after)
                     )
+    if not quick and "mujoco" in engines:
+        for arm in (a for a in TARGET_ARMS if a in arms):
+            specs.append(
+                ValidationSpec(
+                    "joint", arm, "mujoco", "realistic", "SMC bound estimation", duration,
+                    t_after, "tracking", 2e-3,
+                )
+            )  # fmt: skip
+            for ctrl in (c for c in joint if c != NO_OBSERVER):
+                specs.append(
+                    ValidationSpec(
+                        "joint", arm, "mujoco", "realistic", ctrl, duration, t_after, "reaching"
+                    )
+                )
+        if "panda" in arms:
+            for ctrl in (c for c in joint if c != NO_OBSERVER):
+                specs.append(
+                    ValidationSpec(
+                        "joint", "panda", "mujoco", "realistic", ctrl, duration, t_after, "rotor"
+                    )
+                )
     if not quick:
         for arm in (a for a in CARTESIAN_ARMS if a in arms):
             for engine in engines:
@@ -175,26 +244,60 @@ def _payload(robot: Robot, space: str) -> Robot:
     return payload_past_last_joint(robot, 2.0 if space == "joint" else 1.0)
 
 
+def validation_drive(arm: str) -> ActuatorModel:
+    """The drive of every cell: Franka's on the Panda, else a 1000 N·m/s rate limit alone."""
+    if arm == "panda":
+        return ActuatorModel.franka()
+    return ActuatorModel(torque_rate_limit=RATE_LIMIT)
+
+
 def _controller(
-    spec: ValidationSpec, robot: Robot, q_ref: np.ndarray, sensor: SensorModel
+    spec: ValidationSpec,
+    robot: Robot,
+    q_ref: np.ndarray,
+    sensor: SensorModel,
+    drive: ActuatorModel,
 ) -> tuple[Controller, StateEstimator | None]:
     """The controller and the estimator `simulate` runs in front of it (None: built in)."""
-    dt = 1e-3
-    shared = (
-        None
-        if sensor.is_exact
-        else StateObserver(robot, dt, observer_bandwidth(dt), sensor.delay_periods)
-    )
+    dt = spec.control_dt
     reg = SlotineLiRegressor(robot, "base")
     if spec.controller == "SMC bound estimation":
         if spec.space == "cartesian":
             frame = robot.end_effector_frame
-            return CartesianSMC.auto(reg, frame, "pose", dt, q_ref=q_ref, sensor=sensor), None
-        return JointSMC.auto(reg, dt, q_ref=q_ref, sensor=sensor), None
-    if spec.controller == NO_OBSERVER:
-        return JointSMC.auto(reg, dt, q_ref=q_ref), None
-    baselines = _arm_controllers(robot, q_ref, spec.space == "cartesian")
-    return baselines[spec.controller], shared
+            smc = CartesianSMC.auto(
+                reg, frame, "pose", dt, q_ref=q_ref, sensor=sensor, actuator=drive
+            )
+            return smc, None
+        return JointSMC.auto(reg, dt, q_ref=q_ref, sensor=sensor, actuator=drive), None
+    if spec.controller == NO_OBSERVER:  # gains for exact positions, fed the raw sensor
+        return JointSMC.auto(reg, dt, q_ref=q_ref, actuator=drive), None
+    known = None if sensor.is_exact else sensor
+    baselines = _arm_controllers(
+        robot, q_ref, spec.space == "cartesian", actuator=drive, sensor=known
+    )
+    ctrl = baselines[spec.controller]
+    if sensor.is_exact or getattr(ctrl, "estimator", None) is not None:
+        return ctrl, None
+    # the SMC's own (rate-aware) observer, a fresh one, in front of the law
+    shared = auto_joint_gains(reg, dt, q_ref=q_ref, sensor=sensor, actuator=drive)["estimator"]
+    return ctrl, shared
+
+
+def _scenario(spec: ValidationSpec, robot: Robot) -> tuple[Any, np.ndarray, np.ndarray]:
+    """`(reference, q0, q_ref)` of the cell's scenario."""
+    if spec.space == "cartesian":
+        q0 = q_ref = robot.home()
+        pose = frame_pose(robot, q_ref, robot.end_effector_frame)
+        return CircleTrajectory.from_pose(pose, 0.05, 0.5, plane="xy"), q0, q_ref
+    if spec.scenario == "reaching":
+        q_ref = robot.home()
+        phases = 0.9 * np.arange(robot.nv)
+        reference = SinusoidTrajectory(q_ref, 0.3, 0.25, phase=phases, model=robot.model)
+        return reference, q_ref.copy(), q_ref
+    q_ref = robot.range_center()
+    reference = SinusoidTrajectory(q_ref, 0.4, 0.25, model=robot.model)
+    q0 = np.asarray(pin.integrate(robot.model, q_ref, np.full(robot.nv, 0.1)))
+    return reference, q0, q_ref
 
 
 def run_cell(spec: ValidationSpec) -> ValidationCell:
@@ -205,25 +308,30 @@ def run_cell(spec: ValidationSpec) -> ValidationCell:
     try:
         robot = load_robot(spec.arm, load_geometry=False)
         sensor = SensorModel.realistic() if spec.sensing == "realistic" else SensorModel()
-        if spec.space == "cartesian":
-            q0 = q_ref = robot.home()
-            pose = frame_pose(robot, q_ref, robot.end_effector_frame)
-            reference: Any = CircleTrajectory.from_pose(pose, 0.05, 0.5, plane="xy")
-        else:
-            q_ref = robot.range_center()
-            reference = SinusoidTrajectory(q_ref, 0.4, 0.25, model=robot.model)
-            q0 = np.asarray(pin.integrate(robot.model, q_ref, np.full(robot.nv, 0.1)))
-        controller, estimator = _controller(spec, robot, q_ref, sensor)
-        plant = make_plant(_payload(robot, spec.space), spec.engine)
+        reference, q0, q_ref = _scenario(spec, robot)
+        drive = validation_drive(spec.arm)
+        controller, estimator = _controller(spec, robot, q_ref, sensor, drive)
+        truth = _payload(robot, spec.space)
+        friction = None
+        if spec.scenario == "rotor":
+            truth, friction = truth.with_armature(ROTOR_ARMATURE), ROTOR_FRICTION
+        plant = make_plant(truth, spec.engine, dt=spec.control_dt / 10, friction=friction)
         try:
+            # the drive holds the arm before the first command, as simulate's actuator does
+            held = plant.bias_torque(q0, np.zeros(robot.nv))
+            controller.hold(held)
+            if estimator is not None:
+                estimator.hold(held)
             result = simulate(
                 plant,
                 controller,
                 reference,
                 spec.duration,
+                control_dt=spec.control_dt,
                 q0=q0,
                 sensor=sensor,
                 estimator=estimator,
+                actuator=drive,
                 progress=False,
             )
         finally:
@@ -233,48 +341,98 @@ def run_cell(spec: ValidationSpec) -> ValidationCell:
         return ValidationCell(
             spec.space, spec.arm, spec.engine, spec.sensing, spec.controller, status,
             str(exc).splitlines()[0], nan, nan, nan, nan, unit, time.perf_counter() - start,
+            spec.scenario, spec.control_dt,
         )  # fmt: skip
+    excursion = nan
     if spec.space == "cartesian":
         tm = task_metrics(result, spec.t_after)
         rms, mx = 1e3 * tm.position_rms, 1e3 * tm.position_max
         chatter, peak = float(np.sum(tm.torque_variation_per_s)), float(np.max(tm.max_abs_torque))
+        rate, share = tm.max_torque_rate, tm.rate_limit_share
     else:
         jm = tracking_metrics(result, spec.t_after)
         rms = math.degrees(float(np.max(jm.rms_error)))
         mx = math.degrees(float(np.max(jm.max_error)))
         chatter, peak = float(np.sum(jm.torque_variation_per_s)), float(np.max(jm.max_abs_torque))
+        rate, share = jm.max_torque_rate, jm.rate_limit_share
+        initial = float(np.max(np.abs(result.q_error[0])))
+        excursion = float(np.max(np.abs(result.q_error))) / initial if initial > 0 else nan
     return ValidationCell(
         spec.space, spec.arm, spec.engine, spec.sensing, spec.controller, "ok", "",
-        rms, mx, peak, chatter, unit, time.perf_counter() - start,
+        rms, mx, peak, chatter, unit, time.perf_counter() - start, spec.scenario,
+        spec.control_dt, float(np.max(rate)), float(np.nanmax(share)), excursion,
     )  # fmt: skip
 
 
 def _find(
-    cells: Sequence[ValidationCell], space: str, arm: str, engine: str, sensing: str, ctrl: str
+    cells: Sequence[ValidationCell],
+    space: str,
+    arm: str,
+    engine: str,
+    sensing: str,
+    ctrl: str,
+    scenario: str = "tracking",
+    control_dt: float = 1e-3,
 ) -> ValidationCell | None:
+    key = (space, arm, engine, sensing, ctrl, scenario)
     for c in cells:
-        if (c.space, c.arm, c.engine, c.sensing, c.controller) == (
-            space,
-            arm,
-            engine,
-            sensing,
-            ctrl,
+        if (c.space, c.arm, c.engine, c.sensing, c.controller, c.scenario) == key and math.isclose(
+            c.control_dt, control_dt
         ):
             return c
     return None
 
 
+def _where(cell: ValidationCell) -> str:
+    rate = f", {1.0 / cell.control_dt:.0f} Hz" if not math.isclose(cell.control_dt, 1e-3) else ""
+    what = "Cartesian" if cell.space == "cartesian" else cell.scenario
+    return f"{cell.arm}, {what}{rate}"
+
+
 def validation_targets(cells: Sequence[ValidationCell]) -> list[dict[str, Any]]:
-    """The reality-gap targets, each with what was measured and whether it was met."""
+    """The targets of issue 19 and the reality-gap ones, each measured and met or not."""
     out: list[dict[str, Any]] = []
     smc = "SMC bound estimation"
-    for text, space, arms, limit in VALIDATION_TARGETS:
+    for text, space, scenario, dt, arms, limit in VALIDATION_TARGETS:
         for arm in arms:
-            cell = _find(cells, space, arm, "mujoco", "realistic", smc)
+            cell = _find(cells, space, arm, "mujoco", "realistic", smc, scenario, dt)
             if cell is None:
                 continue
             met = cell.status == "ok" and cell.rms <= limit
             out.append({"target": f"{text} ({arm})", "measured": cell.rms, "met": met})
+    targeted = [
+        c
+        for c in cells
+        if c.engine == "mujoco" and c.sensing == "realistic" and c.controller == smc
+    ]
+    for c in targeted:
+        out.append(
+            {
+                "target": f"{_ON_MUJOCO} max torque rate <= {RATE_LIMIT:g} N·m/s on every joint "
+                f"at every period ({_where(c)})",
+                "measured": c.max_torque_rate,
+                "met": c.status == "ok" and c.max_torque_rate <= RATE_LIMIT * (1 + 1e-9),
+            }
+        )
+        out.append(
+            {
+                "target": f"{_ON_MUJOCO} chattering index <= 1000 N·m/s summed over joints "
+                f"({_where(c)})",
+                "measured": c.chattering,
+                "met": c.status == "ok" and c.chattering <= 1000.0,
+            }
+        )
+    for arm in TARGET_ARMS:
+        cell = _find(cells, "joint", arm, "mujoco", "realistic", smc, "reaching")
+        if cell is not None:
+            out.append(
+                {
+                    "target": f"{_ON_MUJOCO} reaching, no joint's error above 1.1x the largest "
+                    f"initial error ({arm})",
+                    "measured": cell.excursion,
+                    "met": cell.status == "ok" and cell.excursion <= 1.1,
+                }
+            )
     for arm in VALIDATION_ARMS:
         pin_cell = _find(cells, "joint", arm, "pinocchio", "exact", smc)
         mj_cell = _find(cells, "joint", arm, "mujoco", "exact", smc)
@@ -296,6 +454,17 @@ def validation_targets(cells: Sequence[ValidationCell]) -> list[dict[str, Any]]:
             "rows excluded: they show the failure)",
             "measured": len(bad),
             "met": not bad,
+        }
+    )
+    fast = [
+        c for c in counted if c.status == "ok" and not c.max_torque_rate <= RATE_LIMIT * (1 + 1e-9)
+    ]
+    out.append(
+        {
+            "target": f"every law's own output within {RATE_LIMIT:g} N·m/s in every cell "
+            f"({len(counted)} cells)",
+            "measured": len(fast),
+            "met": not fast,
         }
     )
     return out
@@ -325,16 +494,30 @@ def _markdown(cells: Sequence[ValidationCell], report: dict[str, Any]) -> str:
         "- **Sensing.** `exact`: the true state, the torque applied at once. `realistic`: "
         "18-bit encoders (2π/2¹⁸ rad), velocity differenced from them through a 60 Hz "
         "first-order filter, the torque landing one period late (`SensorModel.realistic()`).",
-        "- **Observer.** Under realistic sensing every law acts on the same `StateObserver` "
-        "(positions only, the controller's model, poles at exp(−0.45), one period of "
-        "prediction), which `JointSMC.auto(..., sensor=...)` builds into the SMC; "
-        "`SMC, no observer` is plain `auto()` fed the raw sensor.",
+        "- **Drive.** Every cell drives the arm through a torque-rate limit of 1000 N·m/s "
+        "(libfranka's `kMaxTorqueRate`; the Panda: `ActuatorModel.franka()`, 87/12 N·m) on "
+        "the plant's side, starting from the torque that holds the arm at q₀, and every law "
+        "is built for it: `JointSMC.auto(..., sensor=..., actuator=...)` (the rate-aware "
+        "gains of docs/gains.md), the torque state of `TorqueRateLimiter` for computed "
+        "torque and Slotine–Li. `max rate` is the controller's own output, max abs(Δu)/T "
+        "over the whole run and the joints, the first period included (from the held torque); "
+        "`at limit` the largest share over the joints of the periods at 1000 N·m/s.",
+        "- **Observer.** Under realistic sensing every law acts on the rate-aware SMC's "
+        "`StateObserver` (positions only, the controller's model, a bandwidth per joint from "
+        "the encoder and the rate budget, one period of prediction), built into the SMCs; "
+        "`SMC, no observer` is `auto(actuator=...)` for exact positions fed the raw sensor.",
         "- **Scenarios.** Joint: per-joint sinusoids of 0.4 rad at 0.25 Hz, 0.1 rad initial "
         "error, an unknown 2 kg payload 5 cm past the last joint (paper arm: its 0.5 kg load), "
         "worst-joint RMS and max error over t ≥ 3 s of 6 s. Cartesian: 5 cm-radius pose "
         "circle at 0.5 Hz, 1 kg, position RMS and max over t ≥ 2 s of 5 s.",
+        "- **More scenarios** (MuJoCo, realistic sensing): the joint scenario at 500 Hz "
+        "(`tracking, 500 Hz`); `reaching`: sinusoids of 0.3 rad at 0.25 Hz with phases "
+        "0.9·i about `home`, starting at rest at home, up to 0.29 rad off the path "
+        "(`excursion`: the largest error of the run over the largest initial one); `rotor`: "
+        "the Panda joint scenario with rotor inertia 0.1 kg·m², damping 1 N·m·s/rad and "
+        "Coulomb friction 0.5 N·m on every joint, unknown to the controllers.",
         "- **Columns.** Peak torque and chattering (total variation of u per second, summed "
-        "over joints) are over the same window.",
+        "over joints) are over the same window as the RMS.",
         "",
         "## Targets",
         "",
@@ -360,16 +543,19 @@ def _markdown(cells: Sequence[ValidationCell], report: dict[str, Any]) -> str:
             "",
             f"## {title}",
             "",
-            f"| arm | engine | sensing | controller | RMS [{unit}] | max [{unit}] | "
-            "peak torque [N·m] | chattering [N·m/s] | status |",
-            "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+            f"| arm | scenario | engine | sensing | controller | RMS [{unit}] | max [{unit}] | "
+            "peak torque [N·m] | chattering [N·m/s] | max rate [N·m/s] | at limit | "
+            "excursion | status |",
+            "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
         ]
         for c in rows:
             status = c.status if c.status == "ok" else f"**{c.status}**: {c.message[:80]}"
+            rate = "" if math.isclose(c.control_dt, 1e-3) else f", {1.0 / c.control_dt:.0f} Hz"
             lines.append(
-                f"| {c.arm} | {c.engine} | {c.sensing} | {c.controller} | {_fmt(c.rms, unit)} | "
-                f"{_fmt(c.max, unit)} | {_fmt(c.peak_torque, '')} | {_fmt(c.chattering, '')} | "
-                f"{status} |"
+                f"| {c.arm} | {c.scenario}{rate} | {c.engine} | {c.sensing} | {c.controller} | "
+                f"{_fmt(c.rms, unit)} | {_fmt(c.max, unit)} | {_fmt(c.peak_torque, '')} | "
+                f"{_fmt(c.chattering, '')} | {_fmt(c.max_torque_rate, '')} | "
+                f"{_fmt(c.rate_limit_share, '')} | {_fmt(c.excursion, '')} | {status} |"
             )
     return "\n".join(lines) + "\n"
 
@@ -377,12 +563,13 @@ def _markdown(cells: Sequence[ValidationCell], report: dict[str, Any]) -> str:
 def _findings(cells: Sequence[ValidationCell]) -> list[str]:
     """Plain sentences on where each law loses, from the table."""
     out = []
-    keys = sorted({(c.space, c.arm, c.engine, c.sensing) for c in cells})
-    for space, arm, engine, sensing in keys:
+    keys = sorted({(c.space, c.arm, c.engine, c.sensing, c.scenario, c.control_dt) for c in cells})
+    for space, arm, engine, sensing, scenario, dt in keys:
         group = [
             c
             for c in cells
-            if (c.space, c.arm, c.engine, c.sensing) == (space, arm, engine, sensing)
+            if (c.space, c.arm, c.engine, c.sensing, c.scenario, c.control_dt)
+            == (space, arm, engine, sensing, scenario, dt)
         ]
         smc = next((c for c in group if c.controller == "SMC bound estimation"), None)
         if smc is None:
@@ -392,8 +579,8 @@ def _findings(cells: Sequence[ValidationCell]) -> list[str]:
                 continue
             if c.status == "ok" and (smc.status != "ok" or c.rms < smc.rms):
                 out.append(
-                    f"{arm} ({space}), {engine}, {sensing}: {c.controller} {c.rms:.3g} {c.unit} "
-                    f"beats the SMC's {smc.rms:.3g} {c.unit}"
+                    f"{_where(c)} ({space}), {engine}, {sensing}: {c.controller} {c.rms:.3g} "
+                    f"{c.unit} beats the SMC's {smc.rms:.3g} {c.unit}"
                 )
     for c in cells:
         if c.status != "ok":

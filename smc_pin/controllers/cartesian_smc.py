@@ -31,7 +31,7 @@ from smc_pin.controllers.estimator import StateEstimator, lead_task_reference
 from smc_pin.controllers.gains import SensorSpec, auto_joint_gains
 from smc_pin.controllers.gains_file import constructor_gains, read_gains
 from smc_pin.controllers.law import RobustGains
-from smc_pin.controllers.smc_base import ActuatorSpec, SlidingModeController
+from smc_pin.controllers.smc_base import ActuatorSpec, SlidingModeController, resolve_actuator
 from smc_pin.controllers.task_space import (
     _NOT_ROTATION,
     TaskSpace,
@@ -43,7 +43,27 @@ from smc_pin.errors import ConfigurationError, InputError
 from smc_pin.regressor import Regressor, SlotineLiRegressor
 from smc_pin.robot import Robot
 
-__all__ = ["CartesianSMC"]
+__all__ = ["CartesianSMC", "task_space_gains"]
+
+
+def task_space_gains(
+    gains: dict[str, Any], robot: Robot, actuator: ActuatorSpec | None
+) -> dict[str, Any]:
+    """`auto_joint_gains` made fit for the task space (a new dict).
+
+    The joint reaching governor and velocity bound are dropped; rate-aware gains (a Λ per
+    joint) get one Λ in task space, the smallest, and, in place of the governor, the feedback
+    torque bounded at `τ̇_max,j / (2 k_j)` per joint (what the torque state can follow).
+    """
+    out = dict(gains)
+    out.pop("max_reaching_velocity", None)
+    out.pop("reaching_bandwidth", None)
+    if np.ndim(out["Lambda"]) > 0:
+        out["Lambda"] = float(np.min(out["Lambda"]))
+        rate = resolve_actuator(robot, None, actuator)[1]
+        if rate is not None:
+            out["feedback_limit"] = rate / (2.0 * np.asarray(out["Kd"], dtype=float))
+    return out
 
 
 class CartesianSMC(SlidingModeController, TaskController):
@@ -169,16 +189,16 @@ class CartesianSMC(SlidingModeController, TaskController):
         torque limits are those of `JointSMC.auto` (Λ applies to the task error); the posture
         gain is `min(5, 0.005 / dt)` [1/s]. Overrides win; `q_ref` sets where the regressor's
         column scales are measured. `sensor` (a `SensorModel`) builds the delay-compensating
-        observer in, as for `JointSMC.auto`; `actuator` makes it rate-aware, as there (the
-        joint reaching-velocity bound aside: the task reference has none).
+        observer in, as for `JointSMC.auto`; `actuator` makes it rate-aware, as there, with
+        one Λ in task space (the smallest of the joints') and, in place of the joint reaching
+        governor, the feedback torque bounded at `τ̇_max,j / (2 k_j)` per joint.
         """
         if isinstance(regressor, Robot):
             regressor = SlotineLiRegressor(regressor, "base")
         dt = check_dt(control_dt, "control_dt")
         q_ref = overrides.pop("q_ref", None)
         gains = auto_joint_gains(regressor, dt, q_ref=q_ref, sensor=sensor, actuator=actuator)
-        gains.pop("max_reaching_velocity", None)
-        gains.pop("reaching_bandwidth", None)
+        gains = task_space_gains(gains, regressor.robot, actuator)
         gains["posture_gain"] = min(5.0, 0.005 / dt)
         allowed = set(inspect.signature(cls.__init__).parameters) - {"self", "regressor"}
         unknown = set(overrides) - allowed

@@ -6,13 +6,18 @@ import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
-from smc_pin._validation import as_gain_matrix, check_dt
+from smc_pin._validation import as_gain_matrix, as_vector, check_dt
 from smc_pin.controllers.base import JointController
 from smc_pin.controllers.joint_reference import JointReference
-from smc_pin.controllers.smc_base import resolve_torque_limit
+from smc_pin.controllers.smc_base import ActuatorSpec, resolve_drive
 from smc_pin.robot import Robot
 
-__all__ = ["ComputedTorque", "scale_to_limit"]
+__all__ = ["ComputedTorque", "bias_torque", "scale_to_limit"]
+
+
+def bias_torque(robot: Robot, data: pin.Data, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """The model's `C(q, q̇) q̇ + g(q)` `(nv,)` [N·m] (`pin.rnea` at zero acceleration)."""
+    return np.array(pin.rnea(robot.model, data, q, v, np.zeros(robot.nv)))
 
 
 def scale_to_limit(tau: np.ndarray, limit: np.ndarray | None) -> bool:
@@ -37,6 +42,12 @@ class ComputedTorque(JointController):
         Kp: K_p, positive definite: scalar, `(nv,)` or `(nv, nv)` [1/s²].
         Kd: K_d, positive definite [1/s].
         torque_limit: None, `"urdf"` or `(nv,)` [N·m]: the torque is scaled down to fit.
+        actuator: the drive (`smc_pin.sensing.ActuatorModel`): its effort limit tightens
+            `torque_limit`; with a rate limit the torque is the rate-limited state of
+            `TorqueRateLimiter` (from the torque given to `hold`, else the model's bias
+            torque at the first state), as for the SMC.
+        torque_bandwidth: the torque state's first-order bandwidth [rad/s] (with a rate
+            limit), or None.
 
     Raises:
         ConfigurationError: on a gain that is not positive definite.
@@ -48,11 +59,15 @@ class ComputedTorque(JointController):
         Kp: npt.ArrayLike,
         Kd: npt.ArrayLike,
         torque_limit: str | npt.ArrayLike | None = None,
+        actuator: ActuatorSpec | None = None,
+        torque_bandwidth: float | None = None,
     ) -> None:
         self.robot = robot
         self.Kp = as_gain_matrix(Kp, robot.nv, "Kp")
         self.Kd = as_gain_matrix(Kd, robot.nv, "Kd")
-        self.torque_limit = resolve_torque_limit(robot, torque_limit)
+        self.torque_limit, self.rate_limiter = resolve_drive(
+            robot, torque_limit, actuator, torque_bandwidth
+        )
         self._ref = JointReference(robot, 1.0)
         self._data = robot.model.createData()
         self._a = np.zeros(robot.nv)
@@ -64,8 +79,15 @@ class ComputedTorque(JointController):
         return np.array(self._ref.q_error)
 
     def reset(self) -> None:
-        """Nothing to forget but the last errors."""
+        """Forget the last errors; back to the torque given to `hold`."""
         self._ref.reset()
+        if self.rate_limiter is not None:
+            self.rate_limiter.reset()
+
+    def hold(self, u0: npt.ArrayLike) -> None:
+        """The torque `(nv,)` [N·m] held before the first period (with a rate limit)."""
+        if self.rate_limiter is not None:
+            self.rate_limiter.hold(as_vector(u0, self.nv, "u0"))
 
     def step(
         self,
@@ -82,4 +104,8 @@ class ComputedTorque(JointController):
         self._a[:] = ada - self.Kd @ self._ref.v_error - self.Kp @ self._ref.q_error
         tau = np.array(pin.rnea(self.robot.model, self._data, qa, va, self._a))
         self.saturated = scale_to_limit(tau, self.torque_limit)
+        drive = self.rate_limiter
+        if drive is not None:
+            start = None if drive.known else bias_torque(self.robot, self._data, qa, va)
+            drive.apply(tau, dt, start)
         return tau

@@ -30,6 +30,7 @@ term's gain would exceed what the control rate supports, and torque limits with 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -634,16 +635,19 @@ def _slew(out: np.ndarray, held: np.ndarray, rate: np.ndarray, dt: float) -> boo
 class TorqueRateLimiter:
     """The torque state of a rate-aware controller: the baselines' share of the law above.
 
-    Per period, `τ = clip(τ_held + clip(u − τ_held, ±τ̇_max T), ±τ_max)`; the computed
-    torque, the classic SMC and Slotine–Li use it so that every law meets the same drive.
+    Per period, from the torque held `τ`: `τ ← τ + c (u − τ)` with `c = 1 − exp(−ω_τ T)`
+    (`torque_bandwidth`; `c = 1` without), then the change scaled as a whole vector to at most
+    `τ̇_max T` per joint (`_slew`). The computed torque, the task-space computed torque and
+    Slotine–Li use it, so that every law meets the drive as the SMC does.
 
     Args:
         n_joints: nv.
         torque_rate_limit: τ̇_max > 0 `(nv,)` or scalar [N·m/s].
         torque_limit: τ_max > 0 `(nv,)` [N·m] the held torque is clipped to, or None.
+        torque_bandwidth: ω_τ > 0 [rad/s], or None.
 
     Raises:
-        ConfigurationError: a non-positive limit or a wrong shape.
+        ConfigurationError: a non-positive limit or bandwidth, or a wrong shape.
     """
 
     def __init__(
@@ -651,6 +655,7 @@ class TorqueRateLimiter:
         n_joints: int,
         torque_rate_limit: npt.ArrayLike,
         torque_limit: npt.ArrayLike | None = None,
+        torque_bandwidth: float | None = None,
     ) -> None:
         self.n_joints = int(n_joints)
         self.torque_rate_limit = as_positive_vector(
@@ -661,6 +666,13 @@ class TorqueRateLimiter:
             if torque_limit is None
             else as_positive_vector(torque_limit, self.n_joints, "torque_limit")
         )
+        if torque_bandwidth is not None and not (
+            np.isfinite(torque_bandwidth) and torque_bandwidth > 0
+        ):
+            raise ConfigurationError(
+                f"torque_bandwidth must be None or > 0 [rad/s], got {torque_bandwidth!r}"
+            )
+        self.torque_bandwidth = None if torque_bandwidth is None else float(torque_bandwidth)
         self.held = np.zeros(self.n_joints)
         self._held0: np.ndarray | None = None
         self.known = False
@@ -686,16 +698,26 @@ class TorqueRateLimiter:
             self.held[:] = self._held0
             self.known = True
 
-    def apply(self, u: np.ndarray, dt: float) -> bool:
-        """Limit the demand `u (nv,)` [N·m] in place to what the drive can follow this period.
+    def apply(self, u: np.ndarray, dt: float, start: npt.ArrayLike | None = None) -> bool:
+        """Turn the demand `u (nv,)` [N·m] in place into the torque the state moves to.
 
-        The first period without a known held torque starts from `u` itself. Returns True
-        when the rate limit acted on any joint.
+        Args:
+            u: the law's demand, overwritten with the torque to command.
+            dt: the period T [s].
+            start: the torque to start from when none is held yet (`hold`): the model's bias
+                torque at the first state; None: the demand itself.
+
+        Returns:
+            True when the rate limit acted on any joint.
         """
         if not self.known:
-            self.held[:] = u
-            self.known = True
-        self.rate_limited = bool(_slew(u, self.held, self.torque_rate_limit, float(dt)))
+            self.hold(u if start is None else start, keep=False)
+        held = self.held
+        if self.torque_bandwidth is not None:
+            u -= held
+            u *= 1.0 - math.exp(-self.torque_bandwidth * float(dt))
+            u += held
+        self.rate_limited = bool(_slew(u, held, self.torque_rate_limit, float(dt)))
         return self.rate_limited
 
 

@@ -19,7 +19,7 @@ from smc_pin._validation import as_vector
 from smc_pin.controllers.base import Controller
 from smc_pin.controllers.estimator import StateEstimator
 from smc_pin.controllers.inertia import ModelInertia
-from smc_pin.controllers.law import BoundEstimationLaw, RobustGains
+from smc_pin.controllers.law import BoundEstimationLaw, RobustGains, TorqueRateLimiter
 from smc_pin.errors import ConfigurationError
 from smc_pin.regressor import Regressor
 from smc_pin.robot import Robot
@@ -28,6 +28,7 @@ __all__ = [
     "ActuatorSpec",
     "SlidingModeController",
     "resolve_actuator",
+    "resolve_drive",
     "resolve_nominal",
     "resolve_robust",
     "resolve_torque_limit",
@@ -92,6 +93,25 @@ def resolve_torque_limit(robot: Robot, limit: str | npt.ArrayLike | None) -> np.
             )
         return effort
     return np.asarray(limit, dtype=float)
+
+
+def resolve_drive(
+    robot: Robot,
+    torque_limit: str | npt.ArrayLike | None,
+    actuator: ActuatorSpec | None,
+    torque_bandwidth: float | None = None,
+) -> tuple[np.ndarray | None, TorqueRateLimiter | None]:
+    """The baselines' drive: `(torque limit, the torque state or None)` (`resolve_actuator`).
+
+    Raises:
+        ConfigurationError: as `resolve_actuator`; a torque bandwidth without a rate limit.
+    """
+    limit, rate = resolve_actuator(robot, torque_limit, actuator)
+    if rate is None:
+        if torque_bandwidth is not None:
+            raise ConfigurationError("torque_bandwidth needs an actuator with a rate limit")
+        return limit, None
+    return limit, TorqueRateLimiter(robot.nv, rate, limit, torque_bandwidth)
 
 
 def resolve_nominal(regressor: Regressor, nominal: str | npt.ArrayLike | None) -> np.ndarray | None:

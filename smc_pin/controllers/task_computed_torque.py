@@ -11,8 +11,8 @@ import pinocchio as pin
 
 from smc_pin._validation import as_gain_matrix, as_vector, check_dt
 from smc_pin.controllers.base import TaskController
-from smc_pin.controllers.computed_torque import scale_to_limit
-from smc_pin.controllers.smc_base import resolve_torque_limit
+from smc_pin.controllers.computed_torque import bias_torque, scale_to_limit
+from smc_pin.controllers.smc_base import ActuatorSpec, resolve_drive
 from smc_pin.controllers.task_space import TaskSpace
 from smc_pin.robot import Robot
 
@@ -34,6 +34,7 @@ class TaskComputedTorque(TaskController):
         Kd: K_d in task space [1/s], positive definite.
         axes, singular_threshold, max_damping, posture, posture_gain: as `CartesianSMC`.
         torque_limit: None, `"urdf"` or `(nv,)` [N·m].
+        actuator, torque_bandwidth: the drive, as for `ComputedTorque`.
     """
 
     def __init__(
@@ -50,6 +51,8 @@ class TaskComputedTorque(TaskController):
         posture: npt.ArrayLike | None = None,
         posture_gain: float = 5.0,
         torque_limit: str | npt.ArrayLike | None = None,
+        actuator: ActuatorSpec | None = None,
+        torque_bandwidth: float | None = None,
     ) -> None:
         self.robot = robot
         self.task = TaskSpace(
@@ -64,13 +67,22 @@ class TaskComputedTorque(TaskController):
         )
         self.Kp = as_gain_matrix(Kp, self.task.dim, "Kp")
         self.Kd = as_gain_matrix(Kd, self.task.dim, "Kd")
-        self.torque_limit = resolve_torque_limit(robot, torque_limit)
+        self.torque_limit, self.rate_limiter = resolve_drive(
+            robot, torque_limit, actuator, torque_bandwidth
+        )
         self._data = robot.model.createData()
         self.saturated = False
 
     def reset(self) -> None:
-        """Forget the posture taken at the first step."""
+        """Forget the posture taken at the first step; back to the torque given to `hold`."""
         self.task.reset()
+        if self.rate_limiter is not None:
+            self.rate_limiter.reset()
+
+    def hold(self, u0: npt.ArrayLike) -> None:
+        """The torque `(nv,)` [N·m] held before the first period (with a rate limit)."""
+        if self.rate_limiter is not None:
+            self.rate_limiter.hold(as_vector(u0, self.nv, "u0"))
 
     def step(
         self,
@@ -95,4 +107,8 @@ class TaskComputedTorque(TaskController):
             acc += self.task.posture_gain * dv + 2.0 * da
         tau = np.array(pin.rnea(self.robot.model, self._data, qa, va, acc))
         self.saturated = scale_to_limit(tau, self.torque_limit)
+        drive = self.rate_limiter
+        if drive is not None:
+            start = None if drive.known else bias_torque(self.robot, self._data, qa, va)
+            drive.apply(tau, dt, start)
         return tau

@@ -309,6 +309,32 @@ class Robot:
         out.model.inertias[jid] = out.model.inertias[jid] + payload
         return out
 
+    def with_armature(self, armature: float | npt.ArrayLike) -> Robot:
+        """A copy whose joints carry rotor inertia (`model.armature`), as real drives do.
+
+        Every plant reads it: Pinocchio's dynamics add it to the diagonal of `M(q)`, MuJoCo
+        receives it as `dof_armature`. URDFs leave it out, so a controller built from the URDF
+        does not know it.
+
+        Args:
+            armature: [kg·m²] reflected rotor inertia, one value or one per joint `(nv,)`,
+                each ≥ 0.
+
+        Raises:
+            InputError: on a wrong shape or a negative or non-finite value.
+        """
+        values = np.asarray(armature, dtype=float)
+        if values.ndim > 1 or (values.ndim == 1 and values.shape != (self.nv,)):
+            raise InputError(
+                f"armature must be a scalar or have nv = {self.nv} entries, got {values.shape}"
+            )
+        values = np.broadcast_to(values, (self.nv,))
+        if not np.all(np.isfinite(values)) or np.any(values < 0):
+            raise InputError(f"armature must be finite and >= 0 kg·m², got {values.tolist()}")
+        out = self.copy(name=f"{self.name}+armature")
+        out.model.armature = values.copy()
+        return out
+
     def with_scaled_masses(self, scale: float | npt.ArrayLike) -> Robot:
         """A copy whose bodies' inertias (mass, first and second moments) are scaled.
 
