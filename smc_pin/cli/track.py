@@ -25,6 +25,7 @@ from smc_pin.robot import (
     manipulability,
     start_configuration,
 )
+from smc_pin.sensing import ActuatorModel
 from smc_pin.simulation.tracking import (
     CARTESIAN_TRAJECTORIES,
     run_cartesian_tracking,
@@ -83,6 +84,13 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     parser.add_argument("--duration", type=float, default=6.0, help="simulated time [s]")
     parser.add_argument("--control-dt", type=float, default=1e-3, help="control period [s]")
     parser.add_argument("--lock", action="append", default=[], help="a joint to lock (repeat)")
+    parser.add_argument(
+        "--actuator",
+        choices=("none", "franka"),
+        default="none",
+        help="the drive: none, or franka (87/12 N·m, 1000 N·m/s), applied on the plant's side "
+        "and told to auto (the rate-aware gains of docs/gains.md)",
+    )
     add_plant_arguments(parser)
     parser.add_argument(
         "--inertia",
@@ -162,8 +170,10 @@ def run(args: argparse.Namespace) -> int:
         "window_start_s": t_after,
         "plant": args.plant,
         "sensor": args.sensor,
+        "actuator": args.actuator,
     }
     sensor = sensor_from_name(args.sensor)
+    actuator = ActuatorModel.named(args.actuator)
     if args.space == "cartesian":
         kind = args.trajectory or "circle"
         if kind == "sinusoid":
@@ -198,6 +208,7 @@ def run(args: argparse.Namespace) -> int:
             progress=not args.quiet,
             plant=args.plant,
             sensor=sensor,
+            actuator=actuator,
         )
         m = run_c.metrics
         pose = args.mode == "pose"
@@ -243,6 +254,7 @@ def run(args: argparse.Namespace) -> int:
             progress=not args.quiet,
             plant=args.plant,
             sensor=sensor,
+            actuator=actuator,
         )
         j = run_j.metrics
         metrics.update(

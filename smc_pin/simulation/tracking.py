@@ -22,7 +22,7 @@ from smc_pin.errors import ConfigurationError
 from smc_pin.plants import make_plant
 from smc_pin.regressor import SlotineLiRegressor
 from smc_pin.robot import Robot, start_configuration
-from smc_pin.sensing import SensorModel
+from smc_pin.sensing import ActuatorModel, SensorModel
 from smc_pin.simulation.metrics import (
     TaskMetrics,
     TrackingMetrics,
@@ -105,6 +105,7 @@ def run_joint_tracking(
     progress: bool = False,
     plant: str = "pinocchio",
     sensor: SensorModel | None = None,
+    actuator: ActuatorModel | None = None,
 ) -> JointTrackingRun:
     """Track per-joint sinusoids with `JointSMC.auto` (base basis) on a plant with a payload.
 
@@ -121,16 +122,25 @@ def run_joint_tracking(
         plant: the engine, `"pinocchio"`, `"mujoco"` or `"pybullet"`.
         sensor: what the controller reads (default exact); `auto` is told it
             (`JointSMC.auto(..., sensor=...)`).
+        actuator: the drive (`ActuatorModel`), on the plant's side and told to `auto`
+            (the rate-aware gains); the controller starts from the torque that holds the
+            plant at q0. None: none.
     """
     center = robot.range_center()
     loaded = payload_past_last_joint(robot, payload_kg) if payload_kg else robot
     reference = SinusoidTrajectory(center, amplitude, frequency, model=robot.model)
     controller = JointSMC.auto(
-        SlotineLiRegressor(robot, "base"), control_dt, q_ref=center, sensor=sensor
+        SlotineLiRegressor(robot, "base"),
+        control_dt,
+        q_ref=center,
+        sensor=sensor,
+        actuator=actuator,
     )
     q0 = np.asarray(pin.integrate(robot.model, center, np.full(robot.nv, initial_error)))
     engine = make_plant(loaded, plant)
     try:
+        if actuator is not None:  # the torque the drive holds before the first command
+            controller.hold(engine.bias_torque(q0, np.zeros(robot.nv)))
         result = simulate(
             engine,
             controller,
@@ -139,6 +149,7 @@ def run_joint_tracking(
             control_dt=control_dt,
             q0=q0,
             sensor=sensor,
+            actuator=actuator,
             progress=progress,
             info={"robot": robot.name, "payload_kg": payload_kg, "controller": "JointSMC.auto"},
         )
@@ -186,6 +197,7 @@ def run_cartesian_tracking(
     progress: bool = False,
     plant: str = "pinocchio",
     sensor: SensorModel | None = None,
+    actuator: ActuatorModel | None = None,
 ) -> CartesianTrackingRun:
     """Track a path that starts at the frame's current pose with `CartesianSMC.auto`.
 
@@ -209,6 +221,7 @@ def run_cartesian_tracking(
         progress: show a progress bar.
         plant: the engine, `"pinocchio"`, `"mujoco"` or `"pybullet"`.
         sensor: what the controller reads (default exact); `auto` is told it.
+        actuator: the drive, as for `run_joint_tracking`.
 
     Raises:
         ConfigurationError: on an unknown trajectory kind.
@@ -238,9 +251,12 @@ def run_cartesian_tracking(
         q_ref=start,
         axes=axes,
         sensor=sensor,
+        actuator=actuator,
     )
     engine = make_plant(loaded, plant)
     try:
+        if actuator is not None:  # the torque the drive holds before the first command
+            controller.hold(engine.bias_torque(start, np.zeros(robot.nv)))
         result = simulate(
             engine,
             controller,
@@ -249,6 +265,7 @@ def run_cartesian_tracking(
             control_dt=control_dt,
             q0=start,
             sensor=sensor,
+            actuator=actuator,
             progress=progress,
             info={
                 "robot": robot.name,
