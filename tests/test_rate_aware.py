@@ -232,3 +232,20 @@ def test_hold_checks_its_input_and_armature_reaches_the_dynamics():
     np.testing.assert_allclose(diff, 0.1)
     with pytest.raises(InputError):
         robot.with_armature(-1.0)
+
+
+def test_track_with_the_franka_drive_respects_it(tmp_path):
+    import json
+
+    from smc_pin.cli import main
+
+    out = tmp_path / "trk"
+    code = main(
+        ["track", "--robot", "panda", "--payload", "1", "--actuator", "franka", "--duration",
+         "0.4", "--no-html", "--quiet", "--out", str(out)]
+    )  # fmt: skip
+    assert code == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["actuator"] == "franka"
+    assert max(metrics["max_torque_rate"]) <= RATE * (1 + TOL)
+    assert max(metrics["rms_deg"]) < 5.0

@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import math
 import re
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -30,18 +31,27 @@ DOCS = Path(__file__).resolve().parents[1] / "docs"
 def _cell(arm, engine, sensing, ctrl, rms, status="ok", space="joint"):
     unit = "mm" if space == "cartesian" else "deg"
     return ValidationCell(
-        space, arm, engine, sensing, ctrl, status, "", rms, rms, 1.0, 1.0, unit, 0.1
-    )
+        space, arm, engine, sensing, ctrl, status, "", rms, rms, 1.0, 1.0, unit, 0.1,
+        max_torque_rate=1000.0, rate_limit_share=0.001, excursion=1.0,
+    )  # fmt: skip
 
 
 def test_the_table_covers_engines_sensing_arms_and_laws():
     specs = validation_specs()
-    joint = {(s.arm, s.engine, s.sensing, s.controller) for s in specs if s.space == "joint"}
+    main_rows = [s for s in specs if s.scenario == "tracking" and s.control_dt == 1e-3]
+    joint = {(s.arm, s.engine, s.sensing, s.controller) for s in main_rows if s.space == "joint"}
     assert len(joint) == 5 * 3 * (4 + 5)  # four laws exact; four + the no-observer SMC realistic
     cart = [s for s in specs if s.space == "cartesian"]
     assert {s.arm for s in cart} == {"panda", "ur5"}
     assert len(cart) == 2 * 3 * 2 * 3
     assert {s.engine for s in specs} == {"pinocchio", "mujoco", "pybullet"}
+    # on MuJoCo under realistic sensing: the SMC at 500 Hz, reaching on four arms, the rotor
+    extra = [s for s in specs if s not in main_rows and s.space == "joint"]
+    assert {(s.engine, s.sensing) for s in extra} == {("mujoco", "realistic")}
+    assert {s.arm for s in extra if s.control_dt == 2e-3} == {"ur5", "panda", "z1", "xarm7"}
+    assert {s.arm for s in extra if s.scenario == "reaching"} == {"ur5", "panda", "z1", "xarm7"}
+    assert len([s for s in extra if s.scenario == "reaching"]) == 4 * 4
+    assert [s.arm for s in extra if s.scenario == "rotor"] == ["panda"] * 4
 
 
 def test_a_realistic_mujoco_cell_tracks_and_the_no_observer_one_does_not():
@@ -68,22 +78,38 @@ def test_a_failing_cell_is_recorded_not_raised():
 def test_targets_are_judged_from_the_cells():
     smc = "SMC bound estimation"
     cells = [
-        _cell("ur5", "mujoco", "realistic", smc, 0.2),
-        _cell("xarm7", "mujoco", "realistic", smc, 1.2),
+        _cell("ur5", "mujoco", "realistic", smc, 0.05),
+        _cell("xarm7", "mujoco", "realistic", smc, 0.6),
         _cell("ur5", "pinocchio", "exact", smc, 0.010),
         _cell("ur5", "mujoco", "exact", smc, 0.016),
         _cell("panda", "mujoco", "realistic", smc, 0.25, space="cartesian"),
         _cell("ur5", "mujoco", "realistic", NO_OBSERVER, math.nan, status="diverged"),
     ]
+    fast = replace(cells[1], max_torque_rate=1500.0, chattering=2000.0)
+    cells[1] = fast
+    cells.append(replace(cells[0], scenario="reaching", rms=0.3, excursion=1.2))
     targets = {t["target"]: t for t in validation_targets(cells)}
-    assert targets["MuJoCo, realistic sensing, SMC: worst-joint RMS <= 0.5 deg (ur5)"]["met"]
-    assert not targets["MuJoCo, realistic sensing, SMC: worst-joint RMS <= 1.0 deg (xarm7)"]["met"]
+    on = "MuJoCo, realistic sensing, SMC:"
+    assert targets[f"{on} 1 kHz worst-joint RMS <= 0.1 deg (ur5)"]["met"]
+    assert not targets[f"{on} 1 kHz worst-joint RMS <= 0.5 deg (xarm7)"]["met"]
+    rate = f"{on} max torque rate <= 1000 N·m/s on every joint at every period"
+    assert targets[f"{rate} (ur5, tracking)"]["met"]
+    assert not targets[f"{rate} (xarm7, tracking)"]["met"]
+    chatter = f"{on} chattering index <= 1000 N·m/s summed over joints"
+    assert not targets[f"{chatter} (xarm7, tracking)"]["met"]
+    assert targets[f"{on} reaching, RMS after 3 s <= 0.5 deg (ur5)"]["met"]
+    excursion = targets[
+        f"{on} reaching, no joint's error above 1.1x the largest initial error (ur5)"
+    ]
+    assert excursion["measured"] == pytest.approx(1.2) and not excursion["met"]
     ratio = targets["exact state: MuJoCo within 1.5x of the Pinocchio plant (ur5)"]
     assert ratio["measured"] == pytest.approx(1.6) and not ratio["met"]
-    panda = "MuJoCo, realistic sensing, SMC: pose-circle position RMS <= 0.3 mm (panda)"
+    panda = f"{on} pose-circle position RMS <= 0.3 mm (panda)"
     assert targets[panda]["met"]
     divergence = next(t for t in targets.values() if t["target"].startswith("no divergence"))
     assert divergence["met"]  # the no-observer row is shown, not counted
+    every = next(t for t in targets.values() if t["target"].startswith("every law's own"))
+    assert every["measured"] == 1 and not every["met"]
     cells.append(_cell("ur5", "pybullet", "realistic", "classic SMC", math.nan, "diverged"))
     divergence = next(
         t for t in validation_targets(cells) if t["target"].startswith("no divergence")
@@ -102,7 +128,9 @@ def test_validate_command_writes_the_table(tmp_path, capsys):
     assert len(report["cells"]) == 9
     assert all(c["status"] == "ok" for c in report["cells"])
     text = (out / "validation.md").read_text()
-    assert "| su_leung_2link | mujoco | realistic | SMC bound estimation |" in text
+    assert "| su_leung_2link | tracking | mujoco | realistic | SMC bound estimation |" in text
+    assert all(c["max_torque_rate"] <= 1000.0 * (1 + 1e-9) for c in report["cells"]
+               if c["controller"] != NO_OBSERVER)  # fmt: skip
     assert "MISSED" in capsys.readouterr().out or "met" in text
 
 
@@ -111,7 +139,8 @@ def test_committed_validation_doc_matches_its_json():
     report = json.loads((DOCS / "validation.json").read_text())
     text = (DOCS / "validation.md").read_text()
     assert not report["quick"]
-    assert len(report["cells"]) == len(validation_specs())
+    engines = sorted({c["engine"] for c in report["cells"]})  # a run may name its engines
+    assert len(report["cells"]) == len(validation_specs(engines=engines))
     for target in report["targets"]:
         row = re.search(re.escape(f"| {target['target']} |") + r" ([^|]+) \| (\S+) \|", text)
         assert row is not None, target["target"]
