@@ -63,6 +63,7 @@ __all__ = [
     "VALIDATION_TARGETS",
     "ValidationCell",
     "ValidationSpec",
+    "render_markdown",
     "run_cell",
     "run_validation",
     "validation_specs",
@@ -487,6 +488,8 @@ def _markdown(cells: Sequence[ValidationCell], report: dict[str, Any]) -> str:
         "the numbers below are that run's. See `smc_pin/benchmarks/validation.py` for the "
         "scenarios.",
         "",
+        f"- **This run:** engines {', '.join(sorted({c.engine for c in cells}))}, "
+        f"{len(cells)} cells.",
         "- **Engines.** `pinocchio`: smc_pin's own plant (RK4, `pin.aba`). `mujoco`: MuJoCo "
         f"{report['versions'].get('mujoco', '?')} through its own URDF importer, RK4. "
         f"`pybullet`: Bullet {report['versions'].get('pybullet', '?')} (PyBullet, DIRECT), its "
@@ -558,6 +561,15 @@ def _markdown(cells: Sequence[ValidationCell], report: dict[str, Any]) -> str:
                 f"{_fmt(c.rate_limit_share, '')} | {_fmt(c.excursion, '')} | {status} |"
             )
     return "\n".join(lines) + "\n"
+
+
+def render_markdown(report: dict[str, Any]) -> str:
+    """validation.md from a validation.json report (what `run_validation` writes)."""
+    cells = []
+    for c in report["cells"]:
+        fields: dict[str, Any] = {k: (math.nan if v is None else v) for k, v in c.items()}
+        cells.append(ValidationCell(**fields))
+    return _markdown(cells, report)
 
 
 def _findings(cells: Sequence[ValidationCell]) -> list[str]:
