@@ -55,11 +55,13 @@ def test_the_table_covers_engines_sensing_arms_and_laws():
 
 
 def test_a_realistic_mujoco_cell_tracks_and_the_no_observer_one_does_not():
-    spec = ValidationSpec("joint", "ur5", "mujoco", "realistic", "SMC bound estimation", 2.0, 1.0)
+    # 4 s: the rate-aware law closes the 0.1 rad start along its governed path (about 2 s)
+    spec = ValidationSpec("joint", "ur5", "mujoco", "realistic", "SMC bound estimation", 4.0, 3.0)
     cell = run_cell(spec)
     assert cell.status == "ok", cell.message
     assert cell.rms < 0.1 and cell.unit == "deg"
     assert cell.peak_torque > 1.0 and cell.chattering > 0.0
+    assert cell.max_torque_rate <= 1000.0 * (1 + 1e-9)  # its own output, the start included
     baseline = run_cell(
         ValidationSpec("joint", "ur5", "pybullet", "realistic", "computed torque", 2.0, 1.0)
     )
