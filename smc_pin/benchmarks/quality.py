@@ -18,18 +18,16 @@ from typing import Any
 import numpy as np
 
 from smc_pin.controllers import (
-    CartesianSMC,
+    ARM_CLASSIC_SIZED_KG,
     ClassicSMC,
     ComputedTorque,
     Controller,
     JointSMC,
-    ModelInertia,
     SlotineLiAdaptive,
-    TaskComputedTorque,
+    arm_controllers,
 )
-from smc_pin.controllers.gains import auto_joint_gains, parameter_scales
 from smc_pin.errors import ConfigurationError
-from smc_pin.regressor import PaperRegressor, SlotineLiRegressor
+from smc_pin.regressor import PaperRegressor
 from smc_pin.robot import Robot, load_robot
 from smc_pin.simulation import Friction, SimulationResult, simulate
 from smc_pin.simulation.tracking import payload_past_last_joint
@@ -51,9 +49,6 @@ PAPER_LOAD_PER_KG = 0.5
 
 PAPER_CLASSIC_SIZED_KG = 0.5
 """The paper-arm classic SMC's fixed bounds are sized for this load at the tip of link 2 [kg]."""
-
-ARM_CLASSIC_SIZED_KG = 3.0
-"""The arms' classic SMC's fixed bounds are sized for this payload [kg]."""
 
 CONTROLLER_GAINS: dict[str, str] = {
     "SMC bound estimation": (
@@ -158,46 +153,6 @@ def _paper_controllers(robot: Robot) -> dict[str, Controller]:
     }
 
 
-def _arm_controllers(
-    robot: Robot, q_home: np.ndarray, cartesian: bool, reg: SlotineLiRegressor | None = None
-) -> dict[str, Controller]:
-    reg = SlotineLiRegressor(robot, "base") if reg is None else reg  # campaigns reuse theirs
-    alpha0 = reg.parameters()
-    worst = reg.parameters(payload_past_last_joint(robot, ARM_CLASSIC_SIZED_KG))
-    eta = 1.5 * np.abs(worst - alpha0)
-    omega = 20.0
-    if cartesian:
-        frame = robot.end_effector_frame
-        smc = CartesianSMC.auto(reg, frame, "pose", 1e-3, q_ref=q_home)
-        gains = auto_joint_gains(reg, 1e-3, q_ref=q_home)
-        gains.update(eta0=eta, Gamma=1.0, posture_gain=smc.posture_gain)
-        classic = CartesianSMC(reg, frame, "pose", adaptive=False, **gains)
-        return {
-            "SMC bound estimation": smc,
-            "classic SMC": classic,
-            "task computed torque": TaskComputedTorque(
-                robot, frame, "pose", Kp=omega**2, Kd=2 * omega, torque_limit="urdf"
-            ),
-        }
-    gains = auto_joint_gains(reg, 1e-3, q_ref=q_home)
-    gains.pop("Gamma")
-    gains.pop("eta0")
-    scale = parameter_scales(alpha0)
-    return {
-        "SMC bound estimation": JointSMC.auto(reg, 1e-3, q_ref=q_home),
-        "classic SMC": ClassicSMC(reg, eta=eta, **gains),
-        "computed torque": ComputedTorque(robot, omega**2, 2 * omega, torque_limit="urdf"),
-        "Slotine-Li adaptive": SlotineLiAdaptive(
-            reg,
-            gains["Lambda"],
-            gains["Kd"] * ModelInertia(robot)(q_home),
-            0.05 * scale**2,
-            alpha0="urdf",
-            torque_limit="urdf",
-        ),
-    }
-
-
 def run_quality(
     quick: bool = False,
     payloads: Sequence[float] | None = None,
@@ -242,7 +197,7 @@ def run_quality(
                 if paper:
                     built = _paper_controllers(robot)
                 else:
-                    built = _arm_controllers(robot, q_home, case.cartesian)
+                    built = arm_controllers(robot, q_home, case.cartesian)
                 for name, ctrl in built.items():
                     if controllers is not None and name not in controllers:
                         continue

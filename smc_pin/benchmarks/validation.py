@@ -31,8 +31,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from smc_pin.benchmarks.quality import _arm_controllers
-from smc_pin.controllers import CartesianSMC, Controller, JointSMC, StateEstimator
+from smc_pin.controllers import CartesianSMC, Controller, JointSMC, StateEstimator, arm_controller
 from smc_pin.controllers.gains import observer_bandwidth
 from smc_pin.controllers.state_observer import StateObserver
 from smc_pin.errors import SmcPinError
@@ -193,8 +192,8 @@ def _controller(
         return JointSMC.auto(reg, dt, q_ref=q_ref, sensor=sensor), None
     if spec.controller == NO_OBSERVER:
         return JointSMC.auto(reg, dt, q_ref=q_ref), None
-    baselines = _arm_controllers(robot, q_ref, spec.space == "cartesian")
-    return baselines[spec.controller], shared
+    cartesian = spec.space == "cartesian"
+    return arm_controller(spec.controller, robot, q_ref, cartesian=cartesian, regressor=reg), shared
 
 
 def run_cell(spec: ValidationSpec) -> ValidationCell:

@@ -6,14 +6,17 @@ its scheduler, workers and dashboard on 127.0.0.1. With a `scheduler` address (o
 Episodes go out in batches of a few seconds of work (Dask costs about 1 ms a task); every
 finished batch is written at once to `DIR/parts/`, so an interrupted run loses only the batches
 in flight; the parts are merged into `DIR/episodes.parquet` at the end (or on interrupt).
-Episodes are keyed by a hash of their definition and the package version: a rerun into the
-same folder runs only the missing ones.
+Episodes are keyed by a hash of their definition, of the robot's files and of the code
+(`smc_pin.campaign.fingerprint`): a rerun into the same folder runs only the missing ones, and
+rows made by another spec, another URDF or other code move aside to `other_episodes.parquet`
+and run anew. A task lost to the machinery (a killed worker, a cancelled future, an
+out-of-memory kill) is retried, and its episodes, if it still fails, are recorded with
+`failure_kind = "infrastructure"`, run again on resume and never counted against a law.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import logging
 import math
 import os
 import time
@@ -21,8 +24,12 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
+
 from smc_pin._version import __version__
-from smc_pin.campaign.episode import EPISODE_COLUMNS, Episode, episodes_of, run_batch
+from smc_pin.campaign.cluster import client_for, run_tasks, worker_threads
+from smc_pin.campaign.episode import EPISODE_COLUMNS, Episode, episodes_of, failed_row, run_batch
+from smc_pin.campaign.fingerprint import code_fingerprint
 from smc_pin.campaign.result import CampaignResult, summarize, write_summary
 from smc_pin.campaign.spec import CampaignSpec
 from smc_pin.errors import ConfigurationError
@@ -116,43 +123,43 @@ class Campaign:
         except OSError as exc:
             raise ConfigurationError(f"cannot create the results folder {folder}: {exc}") from None
         done = _read_rows(folder)
-        have = set(done["key"]) if len(done) else set()
+        usable = done[done["failure_kind"] != "infrastructure"] if len(done) else done
+        have = set(usable["key"]) if len(usable) else set()
         pending = [ep for ep in self.episodes if ep.key not in have]
         skipped = len(self.episodes) - len(pending)
+        reasons = _set_aside_reasons(done, self.episodes)
+        for reason, count in reasons.items():
+            say(f"{count} rows in {folder} {reason}: set aside in {_OTHER}, run anew")
+        retry = sum(1 for ep in pending if len(done) and ep.key in set(done["key"]))
+        if retry:
+            say(f"{retry} episodes lost to the infrastructure last time: run again")
         if skipped:
-            say(f"{skipped} of {len(self.episodes)} episodes already in {folder}: skipped")
+            say(
+                f"{skipped} of {len(self.episodes)} episodes already in {folder}: reused (same "
+                "definition, robot files and code)"
+            )
         ran_rows: list[dict[str, Any]] = []
         n_workers = 0
         if pending:
-            from distributed import as_completed
-
             own: list[Any] = []
-            futures: list[Any] = []
             try:
-                client = client or _client(scheduler, workers, dashboard, say, own)
-                n_workers = _threads(client)
+                client = client or client_for(scheduler, workers, dashboard, say, own)
+                n_workers = worker_threads(client)
                 batches = self.batches(pending, n_workers, task_s)
                 say(
                     f"{len(pending)} episodes in {len(batches)} tasks on {n_workers} workers "
                     f"({_address(client)})"
                 )
-                futures = [
-                    client.submit(run_batch, b, key=f"smc-pin-episodes-{b[0].key}-{len(b)}")
-                    for b in batches
-                ]
-                by_key = {f.key: b for f, b in zip(futures, batches, strict=True)}
+                keys = [f"smc-pin-episodes-{b[0].key}-{len(b)}" for b in batches]
+                tasks = [(b,) for b in batches]
                 with _Bar(len(pending), self.spec.name, progress) as bar:
-                    for future in as_completed(futures):  # type: ignore[no-untyped-call]
-                        rows = _rows_of(future, by_key[future.key])
+                    for outcome in run_tasks(client, run_batch, tasks, keys=keys):
+                        rows = _rows_of(outcome, batches[outcome.index])
                         _write_part(parts, rows)
                         ran_rows += rows
                         bar.update(len(rows))
                         if on_batch is not None:
                             on_batch(rows)
-            except BaseException:
-                if futures and client is not None:
-                    client.cancel(futures)  # type: ignore[no-untyped-call]  # stop queued work
-                raise
             finally:
                 for thing in reversed(own):
                     thing.close()
@@ -162,15 +169,25 @@ class Campaign:
         wall = time.perf_counter() - start
         summary = summarize(episodes)
         episode_s = float(sum(r["wall_s"] for r in ran_rows))
+        infra = sum(1 for r in ran_rows if r["failure_kind"] == "infrastructure")
         info = {
             "name": self.spec.name,
             "version": __version__,
+            "code": code_fingerprint(),
             "spec": dataclasses.asdict(self.spec),
             "episodes": len(episodes),
             "duration": self.spec.duration,
             "last_run": {
                 "ran": len(ran_rows),
                 "skipped": skipped,
+                "reused": skipped,
+                "reused_because": (
+                    "their key matched: the same episode definition, the same robot files "
+                    f"and the same code ({code_fingerprint()})"
+                ),
+                "set_aside": reasons,
+                "rerun_after_infrastructure": retry,
+                "infrastructure_failures": infra,
                 "workers": n_workers,
                 "wall_s": wall,
                 "episode_s": episode_s,
@@ -195,7 +212,11 @@ class Campaign:
                 if (folder / _OTHER).exists():
                     other = pd.concat([pd.read_parquet(folder / _OTHER), other])
                 _replace(other.drop_duplicates("key"), folder / _OTHER)
-            rows = rows[mine].drop_duplicates("key")
+            rows = rows[mine]
+            # a controller outcome wins over an infrastructure failure of the same episode, a
+            # newer row (parts come after episodes.parquet) over an older one
+            lost = (rows["failure_kind"] == "infrastructure").to_numpy()
+            rows = rows.iloc[np.argsort(~lost, kind="stable")].drop_duplicates("key", keep="last")
             rows = rows.iloc[rows["key"].map(order).argsort()].reset_index(drop=True)
         else:
             rows = pd.DataFrame(columns=list(EPISODE_COLUMNS))
@@ -205,61 +226,52 @@ class Campaign:
         return rows
 
 
-def _client(
-    scheduler: str | None,
-    workers: int | None,
-    dashboard: bool,
-    say: Callable[[str], None],
-    own: list[Any],
-) -> Client:
-    """A client of `scheduler`, of DASK_SCHEDULER_ADDRESS, or of a new loopback LocalCluster."""
-    from distributed import Client, LocalCluster
-
-    address = scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS")
-    if address:
-        client = Client(address)  # type: ignore[no-untyped-call]
-        own.append(client)
-        return client
-    cluster = LocalCluster(  # type: ignore[no-untyped-call]
-        n_workers=workers or os.cpu_count() or 1,
-        threads_per_worker=1,
-        processes=True,
-        host="127.0.0.1",
-        # dashboard_address=None would serve on port 8787: the scheduler always runs an HTTP
-        # server (health routes); keep it on loopback, on a free port, dashboard or not
-        dashboard_address="127.0.0.1:0",
-        scheduler_kwargs={"dashboard": dashboard},
-        silence_logs=logging.ERROR,
-    )
-    own.append(cluster)
-    client = Client(cluster)  # type: ignore[no-untyped-call]
-    own.append(client)
-    if dashboard:
-        import importlib.util
-
-        pages = "" if importlib.util.find_spec("bokeh") else " (install bokeh>=3.1 for its pages)"
-        say(f"dashboard: {cluster.dashboard_link}{pages}")
-    return client
-
-
 def _address(client: Client) -> str:
     return str(client.scheduler_info().get("address", "?"))
 
 
-def _threads(client: Client) -> int:
-    info = client.scheduler_info()
-    return int(sum(w.get("nthreads", 1) for w in info.get("workers", {}).values())) or 1
-
-
-def _rows_of(future: Any, batch: list[Episode]) -> list[dict[str, Any]]:
+def _rows_of(outcome: Any, batch: list[Episode]) -> list[dict[str, Any]]:
     """The rows of a finished task; a task that failed as a whole fails each of its episodes."""
-    try:
-        return list(future.result())
-    except Exception as exc:
-        from smc_pin.campaign.episode import failed_row
+    if outcome.error is None:
+        return list(outcome.value)
+    exc = outcome.error
+    kind = "infrastructure" if outcome.infrastructure else "controller"
+    tries = f" after {outcome.attempts} attempts" if outcome.attempts > 1 else ""
+    first = (str(exc).splitlines() or [""])[0][:200]
+    message = f"task failed{tries}: {type(exc).__name__}: {first}"
+    return [failed_row(ep, message, kind) for ep in batch]
 
-        message = f"task failed: {type(exc).__name__}: {str(exc).splitlines()[0][:200]}"
-        return [failed_row(ep, message) for ep in batch]
+
+def _set_aside_reasons(done: pd.DataFrame, episodes: list[Episode]) -> dict[str, int]:
+    """Why the rows of `done` that are not this campaign's do not match, counted by reason."""
+    if not len(done):
+        return {}
+    mine = {ep.key for ep in episodes}
+    other = done[~done["key"].isin(mine)].drop_duplicates("key")
+    if not len(other):
+        return {}
+    by_definition = {ep.definition_key: ep for ep in episodes}
+    counts: dict[str, int] = {}
+    for row in other.to_dict("records"):
+        code, sha = row.get("code"), row.get("robot_sha")
+        if not isinstance(code, str) or not code:
+            reason = "were made before results were fingerprinted"
+        else:
+            try:
+                values = {f.name: row[f.name] for f in dataclasses.fields(Episode)}
+                values = {k: v.item() if hasattr(v, "item") else v for k, v in values.items()}
+                ep = Episode(**values)
+                match = by_definition.get(ep.definition_key)
+            except (KeyError, TypeError):
+                match = None
+            if match is None:
+                reason = "belong to another spec (another episode definition)"
+            elif match.robot_sha != sha:
+                reason = "were made with other robot files (the URDF changed)"
+            else:
+                reason = f"were made by other code ({code})"
+        counts[reason] = counts.get(reason, 0) + 1
+    return counts
 
 
 def _replace(frame: pd.DataFrame, path: Path) -> None:
@@ -283,7 +295,7 @@ def _read_rows(folder: Path) -> pd.DataFrame:
     files = [folder / "episodes.parquet"] if (folder / "episodes.parquet").exists() else []
     files += sorted((folder / _PARTS).glob("*.parquet"))
     frames = [pd.read_parquet(f) for f in files]
-    frames = [f for f in frames if len(f)]
+    frames = [f.reindex(columns=list(EPISODE_COLUMNS)) for f in frames if len(f)]
     if not frames:
         return pd.DataFrame(columns=list(EPISODE_COLUMNS))
     return pd.concat(frames, ignore_index=True)

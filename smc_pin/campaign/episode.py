@@ -2,10 +2,14 @@
 
 The scenario is the benchmarks' (docs/benchmarks.md): joint space, per-joint sinusoids of
 0.4 rad at 0.25 Hz about the robot's `home()`; Cartesian space, a 5 cm-radius pose circle at
-0.5 Hz from `home()`. The controllers are those of `smc_pin.benchmarks.validation` on the
-nominal robot; the plant carries the drawn perturbations; under non-exact sensing every law
-acts on the same delay-compensating `StateObserver` (which knows the delay). Metrics are over
-the second half of the episode.
+0.5 Hz from `home()`. The plant carries the drawn perturbations (and the spec's actuator);
+metrics are over the second half of the episode.
+
+`run_episode(ep, controller)` is the one runner campaigns and tuning share: `controller` is a
+factory `EpisodeSetup -> (controller, estimator)`; the campaigns' default,
+`campaign_controller`, builds the spec's law with `smc_pin.controllers.arm_controller` (under
+non-exact sensing every law but the SMC, which builds its own, acts on the same
+delay-compensating `StateObserver`). Tuning passes one that builds the trial's gains.
 """
 
 from __future__ import annotations
@@ -16,23 +20,40 @@ import json
 import math
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from smc_pin._version import __version__
 from smc_pin.campaign.spec import CONTROLLERS, PERTURBATION_KEYS, SPACES, CampaignSpec
 from smc_pin.errors import SmcPinError
 
+if TYPE_CHECKING:
+    from smc_pin.controllers import Controller, StateEstimator
+    from smc_pin.regressor import SlotineLiRegressor
+    from smc_pin.robot import Robot
+    from smc_pin.sensing import ActuatorModel, SensorModel
+    from smc_pin.simulation import SimulationResult
+
 __all__ = [
     "EPISODE_COLUMNS",
+    "FAILURE_KINDS",
+    "ControllerFactory",
     "Episode",
+    "EpisodeSetup",
+    "campaign_controller",
     "episodes_of",
     "failed_row",
+    "nominal_regressor",
+    "nominal_robot",
+    "plant_robot",
     "run_batch",
     "run_episode",
 ]
+
+#: why a run failed: the law (its controller diverged or raised) or the machinery around it
+FAILURE_KINDS = ("controller", "infrastructure")
 
 #: the columns of a campaign's episodes table, in order
 EPISODE_COLUMNS = (
@@ -48,14 +69,32 @@ EPISODE_COLUMNS = (
     "seed",
     "duration",
     "control_dt",
+    "actuator",
+    "friction_model",
+    "robot_sha",
+    "code",
     "status",
+    "failure_kind",
     "message",
     "rms",
     "max",
     "unit",
     "peak_torque",
     "chattering",
+    "saturation",
+    "max_torque_rate",
+    "rate_limit_share",
     "wall_s",
+)
+#: the metric columns, NaN in a failed row
+METRIC_COLUMNS = (
+    "rms",
+    "max",
+    "peak_torque",
+    "chattering",
+    "saturation",
+    "max_torque_rate",
+    "rate_limit_share",
 )
 
 
@@ -71,6 +110,10 @@ class Episode:
         seed: the sensor-noise seed of the run.
         duration: simulated time [s].
         control_dt: the control period [s].
+        actuator: the drive on the plant side, `"none"` or `"franka"` (`ActuatorModel.named`).
+        friction_model: the plant's Coulomb model (`smc_pin.plants.FRICTION_MODELS`).
+        robot_sha: the fingerprint of the robot's files (`robot_fingerprint`).
+        code: the fingerprint of the code (`code_fingerprint`).
     """
 
     campaign: str
@@ -89,11 +132,21 @@ class Episode:
     seed: int
     duration: float
     control_dt: float
+    actuator: str = "none"
+    friction_model: str = "sign"
+    robot_sha: str = ""
+    code: str = ""
 
     @property
     def key(self) -> str:
-        """A hash of the full definition and the package version (the resume key)."""
-        text = json.dumps({"v": __version__, **asdict(self)}, sort_keys=True)
+        """The resume key: a hash of the full definition, the robot's files and the code."""
+        text = json.dumps(asdict(self), sort_keys=True)
+        return hashlib.sha256(text.encode()).hexdigest()[:24]
+
+    @property
+    def definition_key(self) -> str:
+        """A hash of the definition alone (what the spec says), without the fingerprints."""
+        text = json.dumps({**asdict(self), "robot_sha": "", "code": ""}, sort_keys=True)
         return hashlib.sha256(text.encode()).hexdigest()[:24]
 
 
@@ -114,8 +167,12 @@ def _draw(spec: CampaignSpec, i: int) -> dict[str, Any]:
 
 
 def episodes_of(spec: CampaignSpec) -> list[Episode]:
-    """Every episode of `spec`: combinations × draws, combination-major."""
+    """Every episode of `spec`: combinations × draws, combination-major, fingerprinted."""
+    from smc_pin.campaign.fingerprint import code_fingerprint, robot_fingerprint
+
     draws = [_draw(spec, i) for i in range(spec.episodes)]
+    code = code_fingerprint()
+    shas = {robot: robot_fingerprint(robot) for robot in spec.robots}
     return [
         Episode(
             spec.name,
@@ -127,6 +184,10 @@ def episodes_of(spec: CampaignSpec) -> list[Episode]:
             spec.space,
             duration=spec.duration,
             control_dt=spec.control_dt,
+            actuator=spec.actuator,
+            friction_model=spec.friction_model,
+            robot_sha=shas[robot],
+            code=code,
             **draws[i],
         )
         for robot, ctrl, plant, sensing in spec.combinations
@@ -135,7 +196,7 @@ def episodes_of(spec: CampaignSpec) -> list[Episode]:
 
 
 @functools.lru_cache(maxsize=8)
-def _nominal(robot: str) -> Any:
+def nominal_robot(robot: str) -> Robot:
     """The robot as the controller knows it (cached per worker process)."""
     from smc_pin.robot import load_robot
 
@@ -143,19 +204,24 @@ def _nominal(robot: str) -> Any:
 
 
 @functools.lru_cache(maxsize=16)
-def _regressor(robot: str, thread: int) -> Any:
-    """The nominal robot's base-basis regressor, per worker thread (its buffers are not shared).
+def _regressor(robot: str, thread: int) -> SlotineLiRegressor:
+    from smc_pin.regressor import SlotineLiRegressor
+
+    return SlotineLiRegressor(nominal_robot(robot), "base")
+
+
+def nominal_regressor(robot: str) -> SlotineLiRegressor:
+    """The nominal robot's base-basis regressor, cached per worker thread (buffers not shared).
 
     Finding the base parameters costs about a second on a 7-joint arm, more than a 1 s
     episode; the result depends on the kinematics only (seeded), so a cached one is the same.
     """
-    from smc_pin.regressor import SlotineLiRegressor
-
-    return SlotineLiRegressor(_nominal(robot), "base")
+    return _regressor(robot, threading.get_ident())
 
 
-def _plant_robot(ep: Episode, robot: Any) -> Any:
-    from smc_pin.simulation.tracking import payload_past_last_joint
+def plant_robot(ep: Episode, robot: Robot) -> Robot:
+    """The plant's robot: `robot` with the episode's mass scale and payload."""
+    from smc_pin.robot import payload_past_last_joint
 
     out = robot if ep.mass_scale == 1.0 else robot.with_scaled_masses(ep.mass_scale)
     if ep.payload_kg > 0:
@@ -166,55 +232,119 @@ def _plant_robot(ep: Episode, robot: Any) -> Any:
     return out
 
 
-def _controller(ep: Episode, robot: Any, q_ref: np.ndarray, sensor: Any) -> tuple[Any, Any]:
-    """The controller and the estimator in front of it (None: the SMC's own)."""
-    from smc_pin.benchmarks.quality import _arm_controllers
-    from smc_pin.controllers import CartesianSMC, JointSMC
+@dataclass(frozen=True)
+class EpisodeSetup:
+    """What a controller factory is given to build the episode's controller.
+
+    Attributes:
+        episode: the episode.
+        robot: the nominal robot (what the controller may know).
+        regressor: its base-basis regressor (shared within the worker thread).
+        q_ref: the scenario's centre configuration `(nq,)` (`robot.home()`).
+        sensor: the sensing the controller is fed (the episode's delay included).
+        actuator: the drive on the plant side, or None.
+    """
+
+    episode: Episode
+    robot: Robot
+    regressor: SlotineLiRegressor
+    q_ref: np.ndarray
+    sensor: SensorModel
+    actuator: ActuatorModel | None
+
+
+#: builds an episode's controller and the estimator in front of it (None: none or its own)
+ControllerFactory = Callable[[EpisodeSetup], "tuple[Controller, StateEstimator | None]"]
+
+
+def campaign_controller(setup: EpisodeSetup) -> tuple[Controller, StateEstimator | None]:
+    """The spec's law (short name, `CONTROLLERS`) by `arm_controller`, and its estimator.
+
+    The SMC gets the sensor (its `auto` builds its own observer); under non-exact sensing the
+    other laws act on a shared delay-compensating `StateObserver`.
+    """
+    from smc_pin.controllers import StateObserver, arm_controller
     from smc_pin.controllers.gains import observer_bandwidth
-    from smc_pin.controllers.state_observer import StateObserver
 
+    ep, robot = setup.episode, setup.robot
     dt = ep.control_dt
-    cartesian = ep.space == "cartesian"
-    reg = _regressor(ep.robot, threading.get_ident())
-    if ep.controller == "smc":
-        if cartesian:
-            frame = robot.end_effector_frame
-            return CartesianSMC.auto(reg, frame, "pose", dt, q_ref=q_ref, sensor=sensor), None
-        return JointSMC.auto(reg, dt, q_ref=q_ref, sensor=sensor), None
-    shared = (
-        None
-        if sensor.is_exact
-        else StateObserver(robot, dt, observer_bandwidth(dt), sensor.delay_periods)
-    )
-    name = CONTROLLERS[ep.controller][SPACES.index(ep.space)]
-    return _arm_controllers(robot, q_ref, cartesian, reg)[str(name)], shared
+    name = str(CONTROLLERS[ep.controller][SPACES.index(ep.space)])
+    smc = ep.controller == "smc"
+    controller = arm_controller(
+        name, robot, setup.q_ref, cartesian=ep.space == "cartesian", regressor=setup.regressor,
+        control_dt=dt, sensor=setup.sensor if smc else None, actuator=setup.actuator,
+    )  # fmt: skip
+    if smc or setup.sensor.is_exact:
+        return controller, None
+    observer = StateObserver(robot, dt, observer_bandwidth(dt), setup.sensor.delay_periods)
+    return controller, observer
 
 
-def run_episode(ep: Episode) -> dict[str, Any]:
+def _saturation(u: np.ndarray, limit: Any) -> float:
+    """The share of samples where some joint's torque is at its limit (0.1 % of it)."""
+    if limit is None or u.size == 0:
+        return 0.0
+    at = np.any(np.abs(u) >= 0.999 * np.asarray(limit, dtype=float), axis=1)
+    return float(np.mean(at))
+
+
+def _torque_rates(result: SimulationResult) -> tuple[float, float]:
+    """`(max_torque_rate, rate_limit_share)`, worst joint, computed here from `u_command`.
+
+    LOCAL STAND-IN for the metrics `max_torque_rate` and `rate_limit_share` of
+    `smc_pin.simulation.metrics` (same definitions: max |Δu_command| / T over the run [N·m/s],
+    the start from the held torque included when the actuator reports it; the share of
+    periods the drive spent at its rate limit, 0 without a drive): swap for them when merged.
+    """
+    u = np.asarray(result.u_command, dtype=float)
+    if u.ndim != 2 or u.shape[0] == 0:
+        return math.nan, math.nan
+    drive = result.info.get("actuator") or {}
+    held = drive.get("held_torque")
+    if held is not None:
+        u = np.vstack([np.asarray(held, dtype=float)[None, :], u])
+    rate = np.abs(np.diff(u, axis=0)) / result.control_dt
+    max_rate = float(np.max(rate)) if rate.size else 0.0
+    periods = int(drive.get("periods", 0) or 0)
+    limited = np.asarray(drive.get("rate_limited", [0]), dtype=float)
+    share = float(np.max(limited) / periods) if periods and limited.size else 0.0
+    return max_rate, share
+
+
+def run_episode(ep: Episode, controller: ControllerFactory | None = None) -> dict[str, Any]:
     """Run one episode; a diverged or failing run is a recorded outcome, never an exception.
+
+    Args:
+        ep: the episode.
+        controller: the factory of its controller (default `campaign_controller`).
 
     Returns:
         A row with the columns `EPISODE_COLUMNS`: status `"ok"`, `"diverged"` (a
-        `SimulationError`) or `"failed"` (any other error, its message kept); `rms`, `max`:
-        worst-joint RMS and max error [deg] (Cartesian: position [mm]) over the second half;
-        `peak_torque` [N·m]; `chattering`, the total variation of u per second summed over
-        joints [N·m/s]; `wall_s`, the episode's wall time [s].
+        `SimulationError`) or `"failed"` (any other error, its message kept), and for a
+        failure its `failure_kind` (`"controller"`; `"infrastructure"` for a `MemoryError`);
+        `rms`, `max`: worst-joint RMS and max error [deg] (Cartesian: position [mm]) over the
+        second half; `peak_torque` [N·m]; `chattering`, the total variation of u per second
+        summed over joints [N·m/s]; `saturation`, the share of the second half with some
+        torque at the controller's `torque_limit`; `max_torque_rate` [N·m/s] and
+        `rate_limit_share`, worst joint; `wall_s`, the episode's wall time [s].
     """
     import pinocchio as pin
 
     from smc_pin.plants import Friction, make_plant
-    from smc_pin.sensing import SensorModel
+    from smc_pin.sensing import ActuatorModel, SensorModel
     from smc_pin.simulation import simulate, task_metrics, tracking_metrics
     from smc_pin.trajectories import CircleTrajectory, SinusoidTrajectory, frame_pose
 
+    factory = campaign_controller if controller is None else controller
     start = time.perf_counter()
     row = failed_row(ep, "")
-    row["status"] = "ok"
+    row.update(status="ok", failure_kind="")
     t_after = ep.duration / 2
     try:
-        robot = _nominal(ep.robot)
+        robot = nominal_robot(ep.robot)
         base = SensorModel.realistic() if ep.sensing == "realistic" else SensorModel()
         sensor = replace(base, delay_periods=base.delay_periods + ep.delay_periods)
+        actuator = ActuatorModel.named(ep.actuator)
         q_ref = robot.home()
         if ep.space == "cartesian":
             pose = frame_pose(robot, q_ref, robot.end_effector_frame)
@@ -223,13 +353,19 @@ def run_episode(ep: Episode) -> dict[str, Any]:
             reference = SinusoidTrajectory(q_ref, 0.4, 0.25, model=robot.model)
         error = np.full(robot.nv, ep.initial_error_rad)
         q0 = np.asarray(pin.integrate(robot.model, q_ref, error))
-        controller, estimator = _controller(ep, robot, q_ref, sensor)
-        friction = Friction(ep.viscous, ep.coulomb) if ep.viscous or ep.coulomb else None
-        plant = make_plant(_plant_robot(ep, robot), ep.plant, friction=friction)
+        setup = EpisodeSetup(ep, robot, nominal_regressor(ep.robot), q_ref, sensor, actuator)
+        law, estimator = factory(setup)
+        friction = (
+            Friction(ep.viscous, ep.coulomb, ep.friction_model)
+            if ep.viscous or ep.coulomb
+            else None
+        )
+        plant = make_plant(plant_robot(ep, robot), ep.plant, friction=friction)
         try:
             result = simulate(
-                plant, controller, reference, ep.duration, control_dt=ep.control_dt, q0=q0,
+                plant, law, reference, ep.duration, control_dt=ep.control_dt, q0=q0,
                 sensor=sensor, estimator=estimator, seed=ep.seed, progress=False,
+                actuator=actuator,
             )  # fmt: skip
         finally:
             plant.close()
@@ -244,19 +380,34 @@ def run_episode(ep: Episode) -> dict[str, Any]:
             variation, peak = jm.torque_variation_per_s, jm.max_abs_torque
         row.update(rms=float(rms), max=float(mx), peak_torque=float(np.max(peak)))
         row.update(chattering=float(np.sum(variation)))
+        window = result.t >= t_after - 1e-12
+        limit = getattr(law, "torque_limit", None)
+        row["saturation"] = _saturation(result.u[window], limit)
+        row["max_torque_rate"], row["rate_limit_share"] = _torque_rates(result)
     except SmcPinError as exc:
         diverged = type(exc).__name__ == "SimulationError"
         row.update(status="diverged" if diverged else "failed", message=_first_line(exc))
+        row["failure_kind"] = "controller"
+    except MemoryError as exc:  # the machine, not the law
+        row.update(status="failed", failure_kind="infrastructure")
+        row["message"] = f"MemoryError: {_first_line(exc)}"
     except Exception as exc:  # a failing episode is an outcome: keep the campaign going
         row.update(status="failed", message=f"{type(exc).__name__}: {_first_line(exc)}")
+        row["failure_kind"] = "controller"
     row["wall_s"] = time.perf_counter() - start
     return {k: row[k] for k in EPISODE_COLUMNS}
 
 
-def failed_row(ep: Episode, message: str) -> dict[str, Any]:
-    """The row of an episode that failed with `message` (metrics NaN)."""
+def failed_row(ep: Episode, message: str, failure_kind: str = "controller") -> dict[str, Any]:
+    """The row of an episode that failed with `message` (metrics NaN).
+
+    Args:
+        ep: the episode.
+        message: what happened.
+        failure_kind: one of `FAILURE_KINDS`.
+    """
     row: dict[str, Any] = {"key": ep.key, **asdict(ep), "status": "failed", "message": message}
-    row.update(rms=math.nan, max=math.nan, peak_torque=math.nan, chattering=math.nan)
+    row.update(dict.fromkeys(METRIC_COLUMNS, math.nan), failure_kind=failure_kind)
     row.update(unit="mm" if ep.space == "cartesian" else "deg", wall_s=0.0)
     return {k: row[k] for k in EPISODE_COLUMNS}
 
@@ -266,10 +417,12 @@ def _first_line(exc: BaseException) -> str:
     return text.splitlines()[0][:300] if text else type(exc).__name__
 
 
-def run_batch(episodes: list[Episode]) -> list[dict[str, Any]]:
+def run_batch(
+    episodes: list[Episode], controller: ControllerFactory | None = None
+) -> list[dict[str, Any]]:
     """Run episodes one after the other (one Dask task), warnings silenced."""
     import warnings
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        return [run_episode(ep) for ep in episodes]
+        return [run_episode(ep, controller) for ep in episodes]

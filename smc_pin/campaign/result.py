@@ -60,23 +60,28 @@ def _stat(values: np.ndarray, q: float | None) -> float | None:
 def summarize(episodes: pd.DataFrame) -> list[dict[str, Any]]:
     """Per combination: counts, the success rate and the RMS p50 / p95 / max of the ok runs.
 
-    Success: status `"ok"` and RMS ≤ 0.5 deg (Cartesian: ≤ 1 mm). Diverged and failed runs
-    count as failures; the RMS statistics are over the ok runs.
+    Success: status `"ok"` and RMS ≤ 0.5 deg (Cartesian: ≤ 1 mm). Diverged runs and runs that
+    failed by the law (`failure_kind == "controller"`) count as failures; runs lost to the
+    infrastructure are counted apart (`infrastructure`) and left out of the success rate, which
+    is over the other episodes. The RMS statistics are over the ok runs.
     """
     out: list[dict[str, Any]] = []
     for combo, group in episodes.groupby(list(COMBINATION), sort=False):
         unit = str(group["unit"].iloc[0])
+        lost = group["failure_kind"] == "infrastructure"
+        group = group[~lost]
         ok = group[group["status"] == "ok"]
         rms = ok["rms"].to_numpy(dtype=float)
         success = int(np.sum(rms <= SUCCESS_LIMITS[unit]))
         out.append(
             {
                 **dict(zip(COMBINATION, combo, strict=True)),
-                "episodes": len(group),
+                "episodes": len(group) + int(np.sum(lost)),
                 "ok": len(ok),
                 "diverged": int(np.sum(group["status"] == "diverged")),
                 "failed": int(np.sum(group["status"] == "failed")),
-                "success_rate": success / len(group),
+                "infrastructure": int(np.sum(lost)),
+                "success_rate": success / len(group) if len(group) else math.nan,
                 "unit": unit,
                 "rms_p50": _stat(rms, 50),
                 "rms_p95": _stat(rms, 95),
@@ -88,6 +93,11 @@ def summarize(episodes: pd.DataFrame) -> list[dict[str, Any]]:
 
 def _g(x: float | None) -> str:
     return "—" if x is None else f"{x:.3g}"
+
+
+def _lost(s: dict[str, Any]) -> str:
+    n = int(s.get("infrastructure", 0))
+    return f" (+{n} infrastructure)" if n else ""
 
 
 def summary_markdown(name: str, summary: list[dict[str, Any]], info: dict[str, Any]) -> str:
@@ -103,11 +113,21 @@ def summary_markdown(name: str, summary: list[dict[str, Any]], info: dict[str, A
         "failed | RMS p50 | RMS p95 | RMS max |",
         "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
+    last = info.get("last_run", {})
+    if last:
+        lines[3:3] = [
+            f"Last run: ran {last.get('ran', 0)}, reused {last.get('reused', 0)} "
+            f"({last.get('reused_because', '')}); set aside: {last.get('set_aside') or 'none'}; "
+            f"infrastructure failures: {last.get('infrastructure_failures', 0)} (not counted "
+            "against a law, run again on resume).",
+            "",
+        ]
     for s in summary:
         lines.append(
             f"| {s['robot']} | {s['space']} | {s['plant']} | {s['sensing']} | {s['controller']} "
             f"| {s['episodes']} | {100 * s['success_rate']:.0f}% | {s['diverged']} | "
-            f"{s['failed']} | {_g(s['rms_p50'])} {s['unit']} | {_g(s['rms_p95'])} {s['unit']} | "
+            f"{s['failed']}{_lost(s)} | {_g(s['rms_p50'])} {s['unit']} | "
+            f"{_g(s['rms_p95'])} {s['unit']} | "
             f"{_g(s['rms_max'])} {s['unit']} |"
         )
     return "\n".join(lines) + "\n"

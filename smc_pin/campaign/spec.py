@@ -14,9 +14,10 @@ from typing import Any
 
 from smc_pin._toml import read_toml
 from smc_pin.errors import ConfigurationError
-from smc_pin.plants import ENGINES
+from smc_pin.plants import ENGINES, FRICTION_MODELS
 
 __all__ = [
+    "ACTUATORS",
     "CAMPAIGN_KEYS",
     "CONTROLLERS",
     "PERTURBATION_KEYS",
@@ -46,7 +47,11 @@ CAMPAIGN_KEYS = (
     "plants",
     "sensing",
     "space",
+    "actuator",
+    "friction_model",
 )
+#: the drives a spec may put on the plant side (`smc_pin.sensing.ActuatorModel.named`)
+ACTUATORS = ("none", "franka")
 PERTURBATION_KEYS = (
     "payload_kg",
     "mass_scale",
@@ -95,6 +100,10 @@ class CampaignSpec:
         plants: engines among `pinocchio`, `mujoco`, `pybullet`.
         sensing: among `exact`, `realistic` (`SensorModel.realistic()`).
         space: `joint` (per-joint sinusoids) or `cartesian` (the pose circle).
+        actuator: the drive on the plant side, `none` or `franka` (`ActuatorModel.named`),
+            given to `simulate(actuator=)` and to the controllers' factory.
+        friction_model: the plants' Coulomb model, `sign` (every engine alike, the default)
+            or `stick_slip` (MuJoCo's frictionloss; MuJoCo plants only).
         perturbations: the ranges drawn per episode.
     """
 
@@ -108,6 +117,8 @@ class CampaignSpec:
     plants: tuple[str, ...] = ("pinocchio",)
     sensing: tuple[str, ...] = ("exact",)
     space: str = "joint"
+    actuator: str = "none"
+    friction_model: str = "sign"
     perturbations: Perturbations = field(default_factory=Perturbations)
 
     @classmethod
@@ -164,6 +175,23 @@ class CampaignSpec:
         plants = _choices(camp, "plants", ("pinocchio",), ENGINES, space)
         sensing = _choices(camp, "sensing", ("exact",), SENSINGS, space)
         robots = _robots(camp.get("robots", ["ur5"]))
+        actuator = camp.get("actuator", "none")
+        if actuator not in ACTUATORS:
+            raise ConfigurationError(
+                f"campaign.actuator must be one of {ACTUATORS}, got {actuator!r}"
+            )
+        friction_model = camp.get("friction_model", "sign")
+        if friction_model not in FRICTION_MODELS:
+            raise ConfigurationError(
+                f"campaign.friction_model must be one of {FRICTION_MODELS}, got {friction_model!r}"
+            )
+        coulomb = pert.get("coulomb", [0.0, 0.0])
+        others = [p for p in plants if p != "mujoco"]
+        if friction_model == "stick_slip" and others and isinstance(coulomb, list) and any(coulomb):
+            raise ConfigurationError(
+                f"campaign.friction_model 'stick_slip' is MuJoCo's frictionloss; the plants "
+                f"{others} have no such model: use 'sign' (every engine alike) or mujoco only"
+            )
         ranges: dict[str, Any] = {}
         for key in PERTURBATION_KEYS:
             if key in pert:
@@ -179,6 +207,8 @@ class CampaignSpec:
             plants=plants,
             sensing=sensing,
             space=space,
+            actuator=str(actuator),
+            friction_model=str(friction_model),
             perturbations=Perturbations(**ranges),
         )
 

@@ -11,6 +11,12 @@ from smc_pin.controllers.cartesian_smc import CartesianSMC
 from smc_pin.controllers.classic_smc import ClassicSMC
 from smc_pin.controllers.computed_torque import ComputedTorque
 from smc_pin.controllers.estimator import StateEstimator
+from smc_pin.controllers.factory import (
+    ARM_CLASSIC_SIZED_KG,
+    ARM_CONTROLLERS,
+    arm_controller,
+    arm_controllers,
+)
 from smc_pin.controllers.inertia import ModelInertia
 from smc_pin.controllers.joint_reference import JointReference
 from smc_pin.controllers.joint_smc import JointSMC
@@ -22,6 +28,8 @@ from smc_pin.controllers.task_space import TASK_MODES, TaskSpace, as_pose, log3
 from smc_pin.controllers.velocity_filter import VelocityFilter
 
 __all__ = [
+    "ARM_CLASSIC_SIZED_KG",
+    "ARM_CONTROLLERS",
     "TASK_MODES",
     "BoundEstimationLaw",
     "CartesianSMC",
@@ -41,6 +49,8 @@ __all__ = [
     "TaskController",
     "TaskSpace",
     "VelocityFilter",
+    "arm_controller",
+    "arm_controllers",
     "as_pose",
     "log3",
     "sat",

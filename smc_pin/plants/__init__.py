@@ -7,13 +7,14 @@ held torque, the true `q`, `v` and `t`. `make_plant(robot, "mujoco", ...)` build
 from smc_pin.plants.base import Plant
 from smc_pin.plants.engine_urdf import engine_urdf
 from smc_pin.plants.factory import ENGINES, make_plant
-from smc_pin.plants.friction import Friction
+from smc_pin.plants.friction import FRICTION_MODELS, Friction
 from smc_pin.plants.mujoco_plant import MUJOCO_INTEGRATORS, MujocoPlant
 from smc_pin.plants.pinocchio_plant import INTEGRATORS, PinocchioPlant
 from smc_pin.plants.pybullet_plant import PyBulletPlant
 
 __all__ = [
     "ENGINES",
+    "FRICTION_MODELS",
     "INTEGRATORS",
     "MUJOCO_INTEGRATORS",
     "Friction",

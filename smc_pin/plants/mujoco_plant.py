@@ -8,9 +8,10 @@ the `Robot` says about the arm and nothing else:
 - every moving body's mass, centre of mass and inertia written into the MjModel from the
   `Robot`'s `model.inertias`, so `robot.with_payload(...)` and `with_scaled_masses` reach
   MuJoCo exactly as they reach Pinocchio; armature to `dof_armature`;
-- `Friction` as joint `damping` (viscous) and `frictionloss` (Coulomb); the URDF's own
-  `<dynamics>` values are replaced by these (zero without `friction`), as the Pinocchio plant
-  ignores them too;
+- `Friction`: viscous as joint `damping`; Coulomb as `F_c sgn(q̇)` through `qfrc_applied` at
+  every MuJoCo step (the `sign` model, as the other engines), or as `frictionloss` (the
+  `stick_slip` model, MuJoCo's own); the URDF's own `<dynamics>` values are replaced by these
+  (zero without `friction`), as the Pinocchio plant ignores them too;
 - gravity from the `Robot`'s model; contacts and joint-limit constraints off unless asked.
 
 Joints are mapped by name both ways (MuJoCo's order may differ on a branching tree). The torque
@@ -43,7 +44,9 @@ class MujocoPlant(Plant):
         robot: the plant's model (true parameters); it must come from a URDF file.
         dt: MuJoCo's timestep [s]; default a tenth of the control period.
         integrator: `"rk4"` (default), `"implicitfast"`, `"euler"` or `"implicit"`.
-        friction: viscous and Coulomb friction, as MuJoCo's joint damping and frictionloss.
+        friction: viscous friction as MuJoCo's joint damping; Coulomb friction by its model
+            (`sign`: `F_c sgn(q̇)` applied at every step, then the period runs step by step
+            from Python; `stick_slip`: MuJoCo's frictionloss).
         disturbance: `t ↦ d(t)` `(nv,)` [N·m] added to the applied torque, once per MuJoCo
             step (then the period runs step by step from Python).
         contacts: keep MuJoCo's contacts (there are no collision geometries unless the
@@ -171,7 +174,14 @@ class MujocoPlant(Plant):
         )
         armature = np.asarray(pmodel.armature, dtype=float)
         model.dof_damping[self._dadr] = viscous[self._pin_v]
-        model.dof_frictionloss[self._dadr] = coulomb[self._pin_v]
+        stick_slip = friction is not None and friction.model == "stick_slip"
+        model.dof_frictionloss[self._dadr] = coulomb[self._pin_v] if stick_slip else 0.0
+        # the sign model: F_c in MuJoCo's dof order, applied against qvel at each step
+        self._coulomb: np.ndarray | None = (
+            None if stick_slip or not np.any(coulomb) else np.zeros(model.nv)
+        )
+        if self._coulomb is not None:
+            self._coulomb[self._dadr] = coulomb[self._pin_v]
         model.dof_armature[self._dadr] = armature[self._pin_v]
         model.opt.gravity[:] = np.asarray(pmodel.gravity.linear)
 
@@ -214,13 +224,18 @@ class MujocoPlant(Plant):
         applied = data.qfrc_applied
         warning = data.warning[int(mujoco.mjtWarning.mjWARN_BADQACC)]
         bad_before = int(warning.number)
-        if self.disturbance is None:
+        coulomb = self._coulomb
+        if self.disturbance is None and coulomb is None:
             applied[self._dadr] = u[self._pin_v]
             mujoco.mj_step(model, data, nstep=n)
         else:
+            tau = u
             for j in range(n):
-                tau = u - np.asarray(self.disturbance(self._t + j * h), dtype=float)
+                if self.disturbance is not None:
+                    tau = u - np.asarray(self.disturbance(self._t + j * h), dtype=float)
                 applied[self._dadr] = tau[self._pin_v]
+                if coulomb is not None:  # F_c sgn(q̇), the sign model (friction.py)
+                    applied -= coulomb * np.sign(data.qvel)
                 mujoco.mj_step(model, data)
         if int(warning.number) > bad_before:  # MuJoCo resets the state it cannot integrate
             raise SimulationError(

@@ -66,6 +66,7 @@ class PinocchioPlant(Plant):
         # viscous and Coulomb coefficients, resolved once (acceleration runs 4× per RK4 step)
         self._has_friction = friction is not None
         if friction is not None:
+            friction.check_engine(self.engine)
             self._work[_W_VISCOUS], self._work[_W_COULOMB] = friction.coefficients(nv)
         self._q_stage = np.empty(robot.nq)
         self._no_acc = np.zeros(nv)

@@ -100,6 +100,8 @@ class PyBulletPlant(Plant):
             )
         self._pb: Any = pybullet
         self.disturbance = disturbance
+        if friction is not None:
+            friction.check_engine(self.engine)
         self._friction = (
             None if friction is None else np.stack(friction.coefficients(robot.nv), axis=0)
         )

@@ -6,6 +6,7 @@ from smc_pin.robot.inertia_repair import (
     repair_inertia,
     triangle_violation,
 )
+from smc_pin.robot.payload import payload_past_last_joint
 from smc_pin.robot.registry import RobotEntry, example_robot_data_share, known_robots
 from smc_pin.robot.robot import Robot, load_robot
 from smc_pin.robot.start_pose import (
@@ -28,6 +29,7 @@ __all__ = [
     "known_robots",
     "load_robot",
     "manipulability",
+    "payload_past_last_joint",
     "read_urdf",
     "repair_inertia",
     "start_configuration",
