@@ -59,19 +59,24 @@ def test_a_seeded_study_gives_the_same_best_gains(client, tmp_path):
     a = tune(spec, 6, tmp_path / "a", client=client, progress=False, log=None)
     b = tune(spec, 6, tmp_path / "b", client=client, progress=False, log=None)
     assert a.trials == b.trials == 6
-    assert a.best is not None and a.best == b.best
-    assert a.held_out["tuned"] == b.held_out["tuned"]
+    assert a.best is not None and a.best == b.best and a.kept_auto == b.kept_auto
+    assert a.held_out == b.held_out and a.verdict == b.verdict
     assert set(a.best) == set(spec.parameters)
     for name, (lo, hi) in spec.ranges.items():
         assert lo <= a.best[name] <= hi
-    # trial 0 is auto itself; the best is the feasible trial of least p95 RMS
-    assert _trials(tmp_path / "a")[0]["params"] == dict.fromkeys(spec.parameters, 1.0)
-    trials = [t for t in _trials(tmp_path / "a") if t["feasible"]]
-    best = min(trials, key=lambda t: t["values"][0])
-    assert best["params"] == a.best
+    # the first trial is auto itself
+    first = _trials(tmp_path / "a")[0]
+    assert first["params"] == dict.fromkeys(spec.parameters, 1.0) and first["auto"]
+    # the pick never loses to auto on the held-out draws: auto is kept otherwise
+    objective = spec.objective[0]
+    if a.kept_auto:
+        assert a.best == dict.fromkeys(spec.parameters, 1.0) and a.best_number is None
+        assert all(not c["beats_auto"] for c in a.candidates)
+    else:
+        assert a.held_out["tuned"].value(objective) < a.held_out["auto"].value(objective)
     assert (tmp_path / "a" / "best_gains.toml").exists()
     report = (tmp_path / "a" / "report.md").read_text()
-    assert "| held out | tuned |" in report and "| held out | auto |" in report
+    assert "| held out | auto |" in report and a.verdict[1:] in report
 
 
 def test_a_stopped_study_resumes_without_repeating(client, tmp_path):
@@ -102,7 +107,10 @@ def test_an_infeasible_trial_is_recorded_not_raised(client, tmp_path):
     assert all(not t["feasible"] for t in trials)
     assert all(t["summary"]["failed"] == t["summary"]["episodes"] for t in trials)
     assert all(t["state"] == "COMPLETE" and t["values"] is not None for t in trials)
-    assert result.best is None and not (tmp_path / "best_gains.toml").exists()
+    # nothing beat auto: auto is kept, written and said
+    assert result.kept_auto and result.best == dict.fromkeys(spec.parameters, 1.0)
+    assert (tmp_path / "best_gains.toml").exists() and "no feasible trial" in result.verdict
+    assert "Auto kept: no feasible trial" in (tmp_path / "report.md").read_text()
     assert result.held_out["auto"].failed == 0  # auto itself is fine on the held-out draws
 
 

@@ -154,7 +154,7 @@ class Campaign:
                 tasks = [(b,) for b in batches]
                 with _Bar(len(pending), self.spec.name, progress) as bar:
                     for outcome in run_tasks(client, run_batch, tasks, keys=keys):
-                        rows = _rows_of(outcome, batches[outcome.index])
+                        rows = _rows_of(outcome, batches[outcome.task])
                         _write_part(parts, rows)
                         ran_rows += rows
                         bar.update(len(rows))

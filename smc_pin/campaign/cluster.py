@@ -54,13 +54,13 @@ class TaskOutcome(NamedTuple):
     """One task's end.
 
     Attributes:
-        index: the task's position in the list given to `run_tasks`.
+        task: the task's position in the list given to `run_tasks`.
         value: its result (None when it failed).
         error: the exception of its last attempt, or None.
         attempts: how many times it was submitted.
     """
 
-    index: int
+    task: int
     value: Any
     error: BaseException | None
     attempts: int

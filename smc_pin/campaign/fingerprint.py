@@ -66,5 +66,6 @@ def robot_fingerprint(robot: str) -> str:
 
 def spec_fingerprint(spec: Any) -> str:
     """A hash of a (nested) dataclass's fields, JSON-encoded with sorted keys."""
-    data = dataclasses.asdict(spec) if dataclasses.is_dataclass(spec) else spec
+    is_instance = dataclasses.is_dataclass(spec) and not isinstance(spec, type)
+    data = dataclasses.asdict(spec) if is_instance else spec
     return _sha(json.dumps(data, sort_keys=True, default=str).encode())

@@ -56,5 +56,6 @@ def run(args: argparse.Namespace) -> int:
                 f"{draws:>9} {gains:>5}: RMS p95 {s.p95_rms:.4g}, chattering {s.chattering:.4g}, "
                 f"failed {s.failed}/{s.episodes}"
             )
+    print(result.verdict)
     print(f"{result.trials} trials ({result.feasible} feasible) in {result.wall_s:.0f} s")
     return 0

@@ -5,25 +5,45 @@ over the episodes of a campaign spec, writes `best_gains.toml` (`JointSMC.from_g
 study and a train / held-out report. `smc-pin tune SPEC.toml --trials N --out DIR`.
 """
 
-from smc_pin.tuning.evaluate import TRIAL_COLUMNS, run_trial_batch, run_trial_episode, trial_gains
+from smc_pin.tuning.evaluate import (
+    TRIAL_COLUMNS,
+    TrialController,
+    posture_gain,
+    run_trial_batch,
+    run_trial_episode,
+    trial_gains,
+)
 from smc_pin.tuning.spec import (
     CARTESIAN_PARAMETERS,
     JOINT_PARAMETERS,
     OBJECTIVES,
+    OBSERVER_PARAMETER,
     TUNING_KEYS,
     TuningSpec,
 )
-from smc_pin.tuning.study import TrialSummary, TuningResult, summarize_rows, tune
+from smc_pin.tuning.study import (
+    HeldOutChoice,
+    TrialSummary,
+    TuningResult,
+    choose_on_held_out,
+    summarize_rows,
+    tune,
+)
 
 __all__ = [
     "CARTESIAN_PARAMETERS",
     "JOINT_PARAMETERS",
     "OBJECTIVES",
+    "OBSERVER_PARAMETER",
     "TRIAL_COLUMNS",
     "TUNING_KEYS",
+    "HeldOutChoice",
+    "TrialController",
     "TrialSummary",
     "TuningResult",
     "TuningSpec",
+    "choose_on_held_out",
+    "posture_gain",
     "run_trial_batch",
     "run_trial_episode",
     "summarize_rows",

@@ -13,10 +13,14 @@ payload_kg = [0.0, 3.0]
 delay_periods = [0, 1]
 
 [tuning]
-objective = "p95_rms"              # or ["p95_rms", "chattering"] for a Pareto front
+objective = "trimmed_rms"          # or ["trimmed_rms", "torque_rate"] for a Pareto front
 max_saturation = 0.05              # share of the second halves at a torque limit: infeasible above
+max_failed = 0                     # episodes that may diverge or fail in a feasible trial
+max_torque_rate = 1000.0           # optional: every episode's max |du/dt| [N·m/s] at most this
 chattering_vs_auto = 1.0           # optional: no more chattering than auto's
 held_out_seed = 1                  # the draws of the held-out validation
+batch = 4                          # trials asked per round (fixed: the study does not depend on
+                                   # the workers)
 [tuning.ranges]                    # factors of the `auto` value, log-uniform; default [0.1, 10]
 Lambda = [0.5, 2.0]
 ```
@@ -37,13 +41,26 @@ __all__ = [
     "CARTESIAN_PARAMETERS",
     "JOINT_PARAMETERS",
     "OBJECTIVES",
+    "OBSERVER_PARAMETER",
     "TUNING_KEYS",
     "TuningSpec",
 ]
 
 #: what a trial may minimize: statistics over the episodes' worst-joint RMS [deg] (Cartesian:
-#: position RMS [mm]) and their chattering index [N·m/s]
-OBJECTIVES = ("p95_rms", "p50_rms", "mean_rms", "max_rms", "chattering", "p95_chattering")
+#: position RMS [mm]: `trimmed_rms` the mean without the worst tenth of the episodes,
+#: `cvar_rms` the mean of the worst quarter), their chattering index [N·m/s], and
+#: `torque_rate`, the mean over episodes of the worst joint's max |Δu|/T [N·m/s]
+OBJECTIVES = (
+    "p95_rms",
+    "p50_rms",
+    "mean_rms",
+    "max_rms",
+    "trimmed_rms",
+    "cvar_rms",
+    "chattering",
+    "p95_chattering",
+    "torque_rate",
+)
 #: the `JointSMC` gains searched, each a factor of its `auto` value (docs/tuning.md)
 JOINT_PARAMETERS = (
     "Lambda",
@@ -54,8 +71,24 @@ JOINT_PARAMETERS = (
     "eta0_scale",
 )
 CARTESIAN_PARAMETERS = (*JOINT_PARAMETERS, "posture_gain")
-TUNING_KEYS = ("objective", "max_saturation", "chattering_vs_auto", "held_out_seed", "ranges")
+#: searched too when the spec's sensing is not exact: the factor of the observer's bandwidth
+OBSERVER_PARAMETER = "observer_bandwidth"
+TUNING_KEYS = (
+    "objective",
+    "max_saturation",
+    "max_failed",
+    "max_torque_rate",
+    "chattering_vs_auto",
+    "held_out_seed",
+    "held_out_candidates",
+    "held_out_episodes",
+    "batch",
+    "startup_trials",
+    "ranges",
+)
 DEFAULT_RANGE = (0.1, 10.0)
+#: the observer's bandwidth may not exceed 0.7 / T, 1.56x auto's 0.45 / T
+DEFAULT_RANGES = {OBSERVER_PARAMETER: (0.3, 1.5)}
 
 
 @dataclass(frozen=True)
@@ -71,7 +104,16 @@ class TuningSpec:
             fails), is infeasible.
         held_out_seed: the seed of the held-out draws (default: the campaign's seed + 1).
         chattering_vs_auto: if given, a trial whose mean chattering index exceeds this multiple
-            of `auto`'s (trial 0's, on the same draws) is infeasible too.
+            of `auto`'s (the auto trial's, on the same draws) is infeasible too.
+        max_failed: a trial with more diverged or failed episodes than this is infeasible.
+        max_torque_rate: if given [N·m/s], a trial with an episode whose worst joint's
+            max |Δu_command|/T exceeds it is infeasible (Franka refuses > 1000).
+        batch: trials asked per round, fixed by the spec (default 4), so the study is the same
+            whatever the number of workers.
+        startup_trials: the TPE sampler's random start-up trials (default 10).
+        held_out_candidates: the best feasible trials checked on the held-out draws against
+            `auto` (default 3); `auto` is kept when none of them beats it there.
+        held_out_episodes: draws of the held-out check (default the campaign's `episodes`).
     """
 
     campaign: CampaignSpec
@@ -80,6 +122,12 @@ class TuningSpec:
     max_saturation: float = 0.05
     held_out_seed: int = 1
     chattering_vs_auto: float | None = None
+    max_failed: int = 0
+    max_torque_rate: float | None = None
+    batch: int = 4
+    startup_trials: int = 10
+    held_out_candidates: int = 3
+    held_out_episodes: int | None = None
 
     @property
     def name(self) -> str:
@@ -93,8 +141,8 @@ class TuningSpec:
 
     @property
     def parameters(self) -> tuple[str, ...]:
-        """The parameters searched (with the Cartesian null-space gain in Cartesian space)."""
-        return CARTESIAN_PARAMETERS if self.campaign.space == "cartesian" else JOINT_PARAMETERS
+        """The parameters searched (the ranges' keys, in order)."""
+        return tuple(self.ranges)
 
     @classmethod
     def from_toml(cls, path: str | Path) -> TuningSpec:
@@ -144,6 +192,8 @@ class TuningSpec:
                 f"got {objective!r}"
             )
         parameters = CARTESIAN_PARAMETERS if spec.space == "cartesian" else JOINT_PARAMETERS
+        if any(s != "exact" for s in spec.sensing):
+            parameters = (*parameters, OBSERVER_PARAMETER)
         given = dict(tuning.get("ranges", {}))
         unknown = set(given) - set(parameters)
         if unknown:
@@ -151,7 +201,10 @@ class TuningSpec:
                 f"{source}: unknown parameter(s) {sorted(unknown)} in [tuning.ranges]; valid: "
                 f"{', '.join(parameters)}"
             )
-        ranges = {p: _log_range(given.get(p, DEFAULT_RANGE), p, source) for p in parameters}
+        ranges = {
+            p: _log_range(given.get(p, DEFAULT_RANGES.get(p, DEFAULT_RANGE)), p, source)
+            for p in parameters
+        }
         saturation = tuning.get("max_saturation", 0.05)
         if not isinstance(saturation, int | float) or not 0 <= saturation <= 1:
             raise ConfigurationError(
@@ -171,6 +224,23 @@ class TuningSpec:
                 f"{source}: [tuning] chattering_vs_auto must be a factor > 0 of auto's "
                 f"chattering, got {ratio!r}"
             )
+        rate = tuning.get("max_torque_rate")
+        if rate is not None and (
+            isinstance(rate, bool) or not isinstance(rate, int | float) or not rate > 0
+        ):
+            raise ConfigurationError(
+                f"{source}: [tuning] max_torque_rate must be a rate > 0 [N·m/s], got {rate!r}"
+            )
+        counts = {
+            key: _count(tuning.get(key, default), key, least, source)
+            for key, default, least in (
+                ("max_failed", 0, 0),
+                ("batch", 4, 1),
+                ("startup_trials", 10, 0),
+                ("held_out_candidates", 3, 1),
+                ("held_out_episodes", spec.episodes, 1),
+            )
+        }
         return cls(
             spec,
             names,
@@ -178,7 +248,17 @@ class TuningSpec:
             float(saturation),
             held_out,
             None if ratio is None else float(ratio),
+            max_torque_rate=None if rate is None else float(rate),
+            **counts,
         )
+
+
+def _count(value: Any, key: str, least: int, source: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < least:
+        raise ConfigurationError(
+            f"{source}: [tuning] {key} must be an integer >= {least}, got {value!r}"
+        )
+    return int(value)
 
 
 def _log_range(value: Any, key: str, source: str) -> tuple[float, float]:

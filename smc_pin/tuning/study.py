@@ -30,11 +30,11 @@ import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
-from smc_pin.campaign.episode import Episode, episodes_of
+from smc_pin.campaign import Episode, episodes_of, run_tasks
 from smc_pin.controllers.gains_file import GainsFile, write_gains
 from smc_pin.errors import ConfigurationError
 from smc_pin.tuning.evaluate import run_trial_batch, trial_gains
@@ -43,7 +43,14 @@ from smc_pin.tuning.spec import TuningSpec
 if TYPE_CHECKING:
     from distributed import Client
 
-__all__ = ["TrialSummary", "TuningResult", "summarize_rows", "tune"]
+__all__ = [
+    "HeldOutChoice",
+    "TrialSummary",
+    "TuningResult",
+    "choose_on_held_out",
+    "summarize_rows",
+    "tune",
+]
 
 
 @dataclass(frozen=True)
@@ -53,11 +60,17 @@ class TrialSummary:
     Attributes:
         p50_rms, p95_rms, mean_rms, max_rms: over the episodes' RMS [deg or mm] (NaN when
             none ran).
+        trimmed_rms: the mean RMS without the worst tenth of the episodes.
+        cvar_rms: the mean RMS of the worst quarter of the episodes.
         chattering, p95_chattering: mean and p95 of the chattering index [N·m/s].
         saturation: the share of the episodes' windows, all together, with a torque at its
             limit (the infeasibility test).
         max_saturation: the largest share of one episode's window at a torque limit.
-        failed: episodes that diverged or failed.
+        torque_rate: the mean over episodes of the worst joint's max |Δu|/T [N·m/s].
+        max_torque_rate: the largest of them [N·m/s].
+        rate_limit_share: the largest share of periods a drive spent at its rate limit.
+        failed: episodes that diverged or failed by the law.
+        infrastructure: episodes lost to the machinery (after retries).
         episodes: episodes run.
     """
 
@@ -71,6 +84,12 @@ class TrialSummary:
     max_saturation: float
     failed: int
     episodes: int
+    trimmed_rms: float = math.nan
+    cvar_rms: float = math.nan
+    torque_rate: float = math.nan
+    max_torque_rate: float = math.nan
+    rate_limit_share: float = math.nan
+    infrastructure: int = 0
 
     def value(self, name: str) -> float:
         """The objective `name` (a name of `OBJECTIVES`)."""
@@ -90,14 +109,19 @@ class TuningResult:
 
     Attributes:
         folder: the results folder.
-        best: the best feasible trial's factors of `auto` (None if none was feasible).
-        best_number: its trial number (None if none).
-        train: the best trial and `auto` on the training draws (`{"tuned": ..., "auto": ...}`).
+        best: the factors of `auto` written to best_gains.toml: the pick's, or all 1 when
+            `auto` is kept (None if no trial was feasible and auto is not either).
+        best_number: the pick's trial number (None when `auto` is kept).
+        train: the pick and `auto` on the training draws (`{"tuned": ..., "auto": ...}`).
         held_out: the same on the held-out draws.
         trials: complete trials in the study.
         feasible: how many of them are feasible.
         wall_s: this call's wall time [s].
         workers: the cluster's worker threads.
+        kept_auto: True when no candidate beat `auto` on the held-out draws.
+        verdict: one sentence: what was picked and why (report.md says it).
+        candidates: per candidate checked held out: trial number, training and held-out
+            objective, feasible there, beats auto.
     """
 
     folder: Path
@@ -109,20 +133,40 @@ class TuningResult:
     feasible: int
     wall_s: float
     workers: int
+    kept_auto: bool = False
+    verdict: str = ""
+    candidates: tuple[dict[str, Any], ...] = ()
 
 
 def summarize_rows(rows: Sequence[dict[str, Any]]) -> TrialSummary:
     """The figures of a trial from its episodes' rows."""
+    lost = [r for r in rows if r.get("failure_kind") == "infrastructure"]
     ok = [r for r in rows if r["status"] == "ok"]
     rms = np.array([r["rms"] for r in ok], dtype=float)
     chat = np.array([r["chattering"] for r in ok], dtype=float)
     sat = np.array([r["saturation"] for r in ok], dtype=float)
+    rate = np.array([r.get("max_torque_rate", math.nan) for r in ok], dtype=float)
+    share = np.array([r.get("rate_limit_share", math.nan) for r in ok], dtype=float)
     nan = math.nan
 
     def stat(fn: Callable[[np.ndarray], Any], x: np.ndarray) -> float:
         return float(fn(x)) if x.size else nan
 
+    def trimmed(x: np.ndarray) -> float:  # the mean without the worst tenth
+        keep = x.size - math.floor(0.1 * x.size)
+        return float(np.mean(np.sort(x)[:keep]))
+
+    def cvar(x: np.ndarray) -> float:  # the mean of the worst quarter
+        worst = max(1, math.ceil(0.25 * x.size))
+        return float(np.mean(np.sort(x)[-worst:]))
+
     return TrialSummary(
+        trimmed_rms=stat(trimmed, rms),
+        cvar_rms=stat(cvar, rms),
+        torque_rate=stat(np.mean, rate),
+        max_torque_rate=stat(np.max, rate),
+        rate_limit_share=stat(np.max, share),
+        infrastructure=len(lost),
         p50_rms=stat(lambda x: np.percentile(x, 50), rms),
         p95_rms=stat(lambda x: np.percentile(x, 95), rms),
         mean_rms=stat(np.mean, rms),
@@ -131,7 +175,7 @@ def summarize_rows(rows: Sequence[dict[str, Any]]) -> TrialSummary:
         p95_chattering=stat(lambda x: np.percentile(x, 95), chat),
         saturation=stat(np.mean, sat),
         max_saturation=stat(np.max, sat),
-        failed=len(rows) - len(ok),
+        failed=len(rows) - len(ok) - len(lost),
         episodes=len(rows),
     )
 
@@ -141,18 +185,32 @@ def _violation(
     max_saturation: float,
     chattering_vs_auto: float | None = None,
     auto_chattering: float | None = None,
+    *,
+    max_failed: int = 0,
+    max_torque_rate: float | None = None,
 ) -> float:
-    """≤ 0 when feasible: failed episodes count 1 each, else the worst excess.
+    """≤ 0 when feasible: failed episodes beyond `max_failed` count 1 each, else the worst excess.
 
-    The excesses: of the saturation over its share, and (if asked) of the chattering over its
-    multiple of auto's.
+    The excesses: of the saturation over its share, (if asked) of the chattering over its
+    multiple of auto's, and of the worst episode's torque rate over `max_torque_rate`
+    (relative).
     """
-    if summary.failed:
-        return float(summary.failed)
+    if summary.failed > max_failed or summary.infrastructure:
+        return float(max(summary.failed - max_failed, 0) + summary.infrastructure)
     excess = float(summary.saturation - max_saturation)
     if chattering_vs_auto is not None and auto_chattering:
         excess = max(excess, summary.chattering / auto_chattering - chattering_vs_auto)
+    if max_torque_rate is not None:
+        worst = summary.max_torque_rate
+        excess = max(excess, (worst / max_torque_rate - 1.0) if math.isfinite(worst) else 1.0)
     return excess
+
+
+def _spec_violation(spec: TuningSpec, summary: TrialSummary, auto_chattering: Any) -> float:
+    return _violation(
+        summary, spec.max_saturation, spec.chattering_vs_auto, auto_chattering,
+        max_failed=spec.max_failed, max_torque_rate=spec.max_torque_rate,
+    )  # fmt: skip
 
 
 def _sampler(spec: TuningSpec, seed: int) -> Any:
@@ -161,7 +219,7 @@ def _sampler(spec: TuningSpec, seed: int) -> Any:
 
     if len(spec.objective) == 2:
         return optuna.samplers.NSGAIISampler(seed=seed)
-    return optuna.samplers.TPESampler(seed=seed)
+    return optuna.samplers.TPESampler(seed=seed, n_startup_trials=spec.startup_trials)
 
 
 def _chunks(episodes: Sequence[Episode], n: int) -> list[list[Episode]]:
@@ -172,30 +230,137 @@ def _chunks(episodes: Sequence[Episode], n: int) -> list[list[Episode]]:
 
 def _evaluate(
     client: Client, sets: Sequence[dict[str, float]], episodes: Sequence[Episode], workers: int
-) -> list[list[dict[str, Any]]]:
-    """Run every factor set on `episodes`, spread over the cluster; rows per set, in order."""
+) -> list[list[dict[str, Any]] | BaseException]:
+    """Run every factor set on `episodes`, spread over the cluster; rows per set, in order.
+
+    A set whose task still raises after the infrastructure retries gets the exception instead
+    of its rows (the other sets are not affected); pending futures are cancelled on exit.
+    """
     per_set = max(1, math.ceil(2 * workers / max(len(sets), 1)))  # ≥ 2 tasks per worker
-    futures = []
+    owner: list[tuple[int, int]] = []
+    tasks: list[tuple[Any, ...]] = []
     for k, factors in enumerate(sets):
-        for chunk in _chunks(episodes, per_set):
-            futures.append((k, client.submit(run_trial_batch, chunk, factors, pure=False)))
-    rows: list[list[dict[str, Any]]] = [[] for _ in sets]
-    for k, future in futures:
-        rows[k] += future.result()
-    return rows
+        for c, chunk in enumerate(_chunks(episodes, per_set)):
+            owner.append((k, c))
+            tasks.append((chunk, factors))
+    parts: dict[tuple[int, int], list[dict[str, Any]]] = {}
+    errors: dict[int, BaseException] = {}
+    for outcome in run_tasks(client, run_trial_batch, tasks):
+        k, c = owner[outcome.task]
+        if outcome.error is not None:
+            errors.setdefault(k, outcome.error)
+        else:
+            parts[(k, c)] = list(outcome.value)
+    out: list[list[dict[str, Any]] | BaseException] = []
+    for k in range(len(sets)):
+        if k in errors:
+            out.append(errors[k])
+        else:
+            out.append([r for (kk, _c), rows in sorted(parts.items()) if kk == k for r in rows])
+    return out
 
 
-def _best(study: Any, spec: TuningSpec) -> Any | None:
+def _rows(result: list[dict[str, Any]] | BaseException) -> list[dict[str, Any]]:
+    if isinstance(result, BaseException):
+        message = f"{type(result).__name__}: {(str(result).splitlines() or [''])[0][:200]}"
+        raise ConfigurationError(f"a check run's task raised: {message}")
+    return result
+
+
+def _ranked(study: Any) -> list[Any]:
+    """The complete feasible trials that are not `auto`, best first (first objective)."""
     import optuna
 
     done = [
         t
         for t in study.trials
-        if t.state == optuna.trial.TrialState.COMPLETE and t.user_attrs.get("feasible")
+        if t.state == optuna.trial.TrialState.COMPLETE
+        and t.user_attrs.get("feasible")
+        and not t.user_attrs.get("auto")
     ]
-    if not done:
-        return None
-    return min(done, key=lambda t: (t.values[0], t.number))
+    return sorted(done, key=lambda t: (t.values[0], t.number))
+
+
+def _auto_trial(study: Any) -> Any | None:
+    import optuna
+
+    return next(
+        (
+            t
+            for t in study.trials
+            if t.user_attrs.get("auto") and t.state == optuna.trial.TrialState.COMPLETE
+        ),
+        None,
+    )
+
+
+class HeldOutChoice(NamedTuple):
+    """What the held-out check decided.
+
+    Attributes:
+        number: the picked trial's number, or None: `auto` is kept.
+        held_out: the pick's held-out figures (None when `auto` is kept).
+        verdict: one sentence saying what was picked and why.
+        checked: per candidate: number, training and held-out objective, feasible there,
+            beats auto.
+    """
+
+    number: int | None
+    held_out: TrialSummary | None
+    verdict: str
+    checked: tuple[dict[str, Any], ...]
+
+
+def choose_on_held_out(
+    spec: TuningSpec,
+    candidates: Sequence[tuple[int, float, TrialSummary]],
+    auto: TrialSummary,
+) -> HeldOutChoice:
+    """The final pick: never worse than `auto` on the held-out draws.
+
+    A candidate `(number, training objective, held-out figures)` qualifies when it is
+    feasible on the held-out draws (the spec's constraints: failures, saturation, torque rate
+    on every episode, chattering against auto's there) and its held-out first objective is
+    below `auto`'s; the qualifying one of least held-out objective is picked. When none
+    qualifies, `auto` is kept and the verdict says why.
+    """
+    objective = spec.objective[0]
+    auto_value = auto.value(objective)
+    checked: list[dict[str, Any]] = []
+    best: tuple[int, TrialSummary] | None = None
+    for number, train_value, summary in candidates:
+        value = summary.value(objective)
+        ok_there = _spec_violation(spec, summary, auto.chattering) <= 0
+        beats = ok_there and math.isfinite(value) and value < auto_value
+        checked.append(
+            {"number": number, "train": train_value, "held_out": value,
+             "feasible": ok_there, "beats_auto": beats}
+        )  # fmt: skip
+        if beats and (best is None or value < best[1].value(objective)):
+            best = (number, summary)
+    if best is not None:
+        value = best[1].value(objective)
+        verdict = (
+            f"trial {best[0]} picked: held-out {objective} {value:.4g} against auto's "
+            f"{auto_value:.4g} ({value / auto_value:.3g}x)"
+        )
+        return HeldOutChoice(best[0], best[1], verdict, tuple(checked))
+    if not candidates:
+        why = "no feasible trial"
+    else:
+        theirs = ", ".join(
+            f"{c['held_out']:.4g}" + ("" if c["feasible"] else " (infeasible there)")
+            for c in checked
+        )
+        why = (
+            f"none of the {len(candidates)} best trials beat auto on the held-out draws "
+            f"(auto's held-out {objective} {auto_value:.4g}; theirs: {theirs})"
+        )
+    auto_ok = _spec_violation(spec, auto, auto.chattering) <= 0
+    verdict = f"auto kept: {why}" + (
+        "" if auto_ok else "; auto itself is infeasible on the held-out draws"
+    )
+    return HeldOutChoice(None, None, verdict, tuple(checked))
 
 
 def tune(
@@ -233,7 +398,7 @@ def tune(
     import optuna
     from tqdm import tqdm
 
-    from smc_pin.campaign.campaign import _client, _threads
+    from smc_pin.campaign import client_for, robot_fingerprint, spec_fingerprint, worker_threads
 
     if isinstance(trials, bool) or not isinstance(trials, int) or trials <= 0:
         raise ConfigurationError(f"trials must be an integer > 0, got {trials!r}")
@@ -244,6 +409,10 @@ def tune(
     folder.mkdir(parents=True, exist_ok=True)
     url = storage or f"sqlite:///{(folder / 'study.db').resolve()}"
     base_seed = tspec.campaign.seed if seed is None else int(seed)
+    fingerprint = spec_fingerprint(
+        {"spec": spec_fingerprint(tspec), "robot": robot_fingerprint(tspec.robot),
+         "seed": base_seed}
+    )  # fmt: skip
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     directions = [optuna.study.StudyDirection.MINIMIZE] * len(tspec.objective)
     try:
@@ -261,92 +430,145 @@ def tune(
             f"the stored study {tspec.name!r} has {len(study.directions)} objective(s), the "
             f"spec {len(directions)}: use another folder or storage"
         )
+    stored = study.user_attrs.get("spec_fingerprint")
+    if stored is None and study.trials:
+        raise ConfigurationError(
+            f"the stored study {tspec.name!r} in {url} has no spec fingerprint (made by an "
+            "older smc_pin): use another folder or storage"
+        )
+    if stored is not None and stored != fingerprint:
+        raise ConfigurationError(
+            f"the stored study {tspec.name!r} in {url} was made from another spec (fingerprint "
+            f"{stored}, this spec {fingerprint}: its robot files, [campaign], [perturbations], "
+            "[tuning] or seed differ); use another folder or storage, or the spec it was made from"
+        )
+    study.set_user_attr("spec_fingerprint", fingerprint)
     for t in study.trials:  # an interrupted run's trials: failed, not resumed
         if t.state == optuna.trial.TrialState.RUNNING:
             study.tell(t.number, state=optuna.trial.TrialState.FAIL)
     # reseeded by the history, so a resumed study does not draw its first trials again
     study.sampler = _sampler(tspec, base_seed + len(study.trials))
-    if not study.trials:  # the first trial is auto itself (clipped into narrowed ranges)
-        study.enqueue_trial({p: min(max(1.0, lo), hi) for p, (lo, hi) in tspec.ranges.items()})
+    auto_params = {p: min(max(1.0, lo), hi) for p, (lo, hi) in tspec.ranges.items()}
+    waiting = optuna.trial.TrialState.WAITING
+    auto_trial = _auto_trial(study)
+    if auto_trial is None and not any(
+        t.state == waiting and t.user_attrs.get("auto") for t in study.trials
+    ):  # the first trial is auto itself, and again if an interrupted run lost it
+        if study.trials:
+            say("the auto trial did not complete: it is run again")
+        study.enqueue_trial(auto_params, user_attrs={"auto": True})
     complete = optuna.trial.TrialState.COMPLETE
     n_done = sum(t.state == complete for t in study.trials)
     if n_done:
         say(f"{n_done} of {trials} trials already in {url}: resumed")
-    first = next((t for t in study.trials if t.number == 0 and t.state == complete), None)
-    auto_chattering = None if first is None else first.user_attrs["summary"]["chattering"]
+    auto_chattering = None if auto_trial is None else auto_trial.user_attrs["summary"]["chattering"]
     training = episodes_of(tspec.campaign)
-    held_spec = replace(tspec.campaign, seed=tspec.held_out_seed)
+    held_spec = replace(
+        tspec.campaign,
+        seed=tspec.held_out_seed,
+        episodes=tspec.held_out_episodes or tspec.campaign.episodes,
+    )
     held = episodes_of(held_spec)
     own: list[Any] = []
     n_workers = 0
+    pending: list[Any] = []
     try:
-        client = client or _client(scheduler, workers, False, say, own)
-        n_workers = _threads(client)
+        client = client or client_for(scheduler, workers, False, say, own)
+        n_workers = worker_threads(client)
         bar = tqdm(total=trials, initial=min(n_done, trials), desc=tspec.name, unit="trial",
                    disable=not progress)  # fmt: skip
         while n_done < trials:
-            batch = [study.ask() for _ in range(min(n_workers, trials - n_done))]
+            pending = [study.ask() for _ in range(min(tspec.batch, trials - n_done))]
             sets = [
                 {p: t.suggest_float(p, lo, hi, log=True) for p, (lo, hi) in tspec.ranges.items()}
-                for t in batch
+                for t in pending
             ]
             results = _evaluate(client, sets, training, n_workers)
-            summaries = [summarize_rows(rows) for rows in results]
-            if auto_chattering is None and batch[0].number == 0:  # trial 0 is auto
-                auto_chattering = summaries[0].chattering
-            for trial, summary in zip(batch, summaries, strict=True):
-                violation = _violation(
-                    summary, tspec.max_saturation, tspec.chattering_vs_auto, auto_chattering
-                )
-                trial.set_constraint("violation", violation)  # the samplers read it
-                trial.set_user_attr("feasible", violation <= 0)
-                trial.set_user_attr("summary", summary.as_dict())
-                values = [summary.value(o) for o in tspec.objective]
-                values = [v if math.isfinite(v) else 1e9 for v in values]
-                study.tell(trial, values)
-                n_done += 1
+            for trial, rows in zip(pending, results, strict=True):
+                if isinstance(rows, BaseException):  # the task raised: failed, the study goes on
+                    first = (str(rows).splitlines() or [""])[0][:200]
+                    trial.set_user_attr("error", f"{type(rows).__name__}: {first}")
+                    say(f"trial {trial.number} failed: {type(rows).__name__}: {first}")
+                    study.tell(trial, state=optuna.trial.TrialState.FAIL)
+                else:
+                    summary = summarize_rows(rows)
+                    if auto_chattering is None and trial.user_attrs.get("auto"):
+                        auto_chattering = summary.chattering
+                    violation = _spec_violation(tspec, summary, auto_chattering)
+                    trial.set_constraint("violation", violation)  # the samplers read it
+                    trial.set_user_attr("feasible", violation <= 0)
+                    trial.set_user_attr("summary", summary.as_dict())
+                    values = [summary.value(o) for o in tspec.objective]
+                    values = [v if math.isfinite(v) else 1e9 for v in values]
+                    study.tell(trial, values)
+                    n_done += 1
                 bar.update(1)
+            pending = []
             _write_study(folder, tspec, study, None, trials)
         bar.close()
-        best = _best(study, tspec)
-        best_factors = None if best is None else dict(best.params)
-        auto = dict.fromkeys(tspec.parameters, 1.0)
-        sets = [auto] if best_factors is None else [best_factors, auto]
-        say(f"held-out check: {len(held)} episodes of seed {tspec.held_out_seed}")
-        held_rows = _evaluate(client, sets, held, n_workers)
-        train_auto = _evaluate(client, [auto], training, n_workers)[0]
+        candidates = _ranked(study)[: tspec.held_out_candidates]
+        auto = dict.fromkeys(tspec.parameters, 1.0)  # auto itself, whatever the ranges
+        sets = [dict(t.params) for t in candidates] + [auto]
+        say(
+            f"held-out check: {len(candidates)} candidate(s) and auto on {len(held)} episodes "
+            f"of seed {tspec.held_out_seed}"
+        )
+        held_rows = [_rows(r) for r in _evaluate(client, sets, held, n_workers)]
+        train_auto = _rows(_evaluate(client, [auto], training, n_workers)[0])
     finally:
+        for trial in pending:  # asked but never told: failed, so a resume does not wait on them
+            study.tell(trial, state=optuna.trial.TrialState.FAIL)
         for thing in reversed(own):
             thing.close()
-    held_out = {"auto": summarize_rows(held_rows[-1])}
-    train = {"auto": summarize_rows(train_auto)}
-    if best is not None and best_factors is not None:
-        held_out["tuned"] = summarize_rows(held_rows[0])
-        train["tuned"] = TrialSummary(**best.user_attrs["summary"])
-        _write_best_gains(folder, tspec, best_factors, best.number)
+    held_auto = summarize_rows(held_rows[-1])
+    train_auto_summary = summarize_rows(train_auto)
+    choice = choose_on_held_out(
+        tspec,
+        [
+            (t.number, t.values[0], summarize_rows(r))
+            for t, r in zip(candidates, held_rows, strict=False)
+        ],
+        held_auto,
+    )
+    verdict, checked = choice.verdict, choice.checked
+    kept_auto = choice.number is None
+    pick = next((t for t in candidates if t.number == choice.number), None)
+    if pick is not None and choice.held_out is not None:
+        best_factors: dict[str, float] | None = dict(pick.params)
+        held_out = {"tuned": choice.held_out, "auto": held_auto}
+        train = {"tuned": TrialSummary(**pick.user_attrs["summary"]), "auto": train_auto_summary}
     else:
-        say("no feasible trial: no best_gains.toml")
+        best_factors = dict(auto)
+        held_out = {"auto": held_auto}
+        train = {"auto": train_auto_summary}
+        if candidates:  # the best trial by training, for the report
+            held_out = {"candidate": summarize_rows(held_rows[0]), **held_out}
+            train = {"candidate": TrialSummary(**candidates[0].user_attrs["summary"]), **train}
+    say(verdict)
+    if best_factors is not None:
+        _write_best_gains(folder, tspec, best_factors, choice.number)
     feasible = sum(1 for t in study.trials if t.state == complete and t.user_attrs.get("feasible"))
     result = TuningResult(
-        folder, best_factors, None if best is None else best.number, train, held_out,
+        folder, best_factors, choice.number, train, held_out,
         sum(t.state == complete for t in study.trials), feasible,
-        time.perf_counter() - start, n_workers,
+        time.perf_counter() - start, n_workers, kept_auto, verdict, tuple(checked),
     )  # fmt: skip
     _write_study(folder, tspec, study, result, trials)
     _write_report(folder, tspec, result)
-    say(f"wrote {folder / 'study.json'}, report.md" + (", best_gains.toml" if best else ""))
+    written = ", best_gains.toml" if best_factors is not None else ""
+    say(f"wrote {folder / 'study.json'}, report.md{written}")
     return result
 
 
 def _write_best_gains(
-    folder: Path, spec: TuningSpec, factors: dict[str, float], number: int
+    folder: Path, spec: TuningSpec, factors: dict[str, float], number: int | None
 ) -> None:
-    """best_gains.toml: the tuned gains for the spec's robot, its base sensing and delay."""
-    from smc_pin.campaign.episode import _nominal, _regressor
+    """best_gains.toml: the picked gains (or auto's) for the spec's robot, sensing and delay."""
+    from smc_pin.campaign import nominal_regressor, nominal_robot
     from smc_pin.sensing import SensorModel
 
-    robot = _nominal(spec.robot)
-    reg = _regressor(spec.robot, 0)
+    robot = nominal_robot(spec.robot)
+    reg = nominal_regressor(spec.robot)
     camp = spec.campaign
     sensor = SensorModel.realistic() if "realistic" in camp.sensing else SensorModel()
     cartesian = camp.space == "cartesian"
@@ -360,7 +582,8 @@ def _write_best_gains(
         else {"bandwidth": estimator.bandwidth, "delay_periods": estimator.delay_periods}
     )
     task = {"frame": robot.end_effector_frame, "mode": "pose"} if cartesian else None
-    notes = {"spec": spec.name, "trial": number, **{f"factor_{k}": v for k, v in factors.items()}}
+    picked = {"trial": number} if number is not None else {"kept": "auto"}
+    notes = {"spec": spec.name, **picked, **{f"factor_{k}": v for k, v in factors.items()}}
     write_gains(
         folder / "best_gains.toml",
         GainsFile(
@@ -405,6 +628,8 @@ def _write_study(
                 "params": dict(t.params),
                 "values": None if t.values is None else list(t.values),
                 "feasible": bool(t.user_attrs.get("feasible", False)),
+                "auto": bool(t.user_attrs.get("auto", False)),
+                "error": t.user_attrs.get("error"),
                 "summary": t.user_attrs.get("summary"),
             }
         )
@@ -413,7 +638,13 @@ def _write_study(
         "objective": list(spec.objective),
         "ranges": {k: list(v) for k, v in spec.ranges.items()},
         "max_saturation": spec.max_saturation,
+        "max_failed": spec.max_failed,
+        "max_torque_rate": spec.max_torque_rate,
+        "chattering_vs_auto": spec.chattering_vs_auto,
+        "batch": spec.batch,
+        "startup_trials": spec.startup_trials,
         "held_out_seed": spec.held_out_seed,
+        "held_out_candidates": spec.held_out_candidates,
         "episodes_per_trial": spec.campaign.n_episodes,
         "trials_requested": trials,
         "trials": rows,
@@ -428,6 +659,9 @@ def _write_study(
         data.update(
             best=result.best,
             best_number=result.best_number,
+            kept_auto=result.kept_auto,
+            verdict=result.verdict,
+            candidates=list(result.candidates),
             train={k: v.as_dict() for k, v in result.train.items()},
             held_out={k: v.as_dict() for k, v in result.held_out.items()},
             complete=result.trials,
@@ -450,19 +684,31 @@ def _write_report(folder: Path, spec: TuningSpec, result: TuningResult) -> None:
         f"{result.wall_s:.0f} s on {result.workers} workers.",
         "",
         f"| draws | gains | p50 RMS [{unit}] | p95 RMS [{unit}] | max RMS [{unit}] | "
-        "chattering [N·m/s] | saturation | failed |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+        f"trimmed mean RMS [{unit}] | CVaR25 RMS [{unit}] | chattering [N·m/s] | "
+        "max torque rate [N·m/s] | saturation | failed |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
+    names = {"tuned": "tuned", "candidate": "best trial (not kept)", "auto": "auto"}
     for draws, table in (("training", result.train), ("held out", result.held_out)):
-        for gains in ("tuned", "auto"):
+        for gains, label in names.items():
             if gains not in table:
                 continue
             s = table[gains]
             lines.append(
-                f"| {draws} | {gains} | {s.p50_rms:.4g} | {s.p95_rms:.4g} | {s.max_rms:.4g} | "
-                f"{s.chattering:.4g} | {s.saturation:.3g} | {s.failed}/{s.episodes} |"
+                f"| {draws} | {label} | {s.p50_rms:.4g} | {s.p95_rms:.4g} | {s.max_rms:.4g} | "
+                f"{s.trimmed_rms:.4g} | {s.cvar_rms:.4g} | {s.chattering:.4g} | "
+                f"{s.max_torque_rate:.4g} | {s.saturation:.3g} | {s.failed}/{s.episodes} |"
             )
+    lines += ["", f"**{result.verdict[:1].upper() + result.verdict[1:]}.**"]
+    if result.candidates:
+        lines += ["", "Candidates checked on the held-out draws:", ""]
+        lines += [
+            f"- trial {c['number']}: training {c['train']:.4g}, held out {c['held_out']:.4g}, "
+            f"feasible there: {c['feasible']}, beats auto: {c['beats_auto']}"
+            for c in result.candidates
+        ]
     if result.best is not None:
-        lines += ["", "Best factors of `auto`:", ""]
+        what = "auto (kept)" if result.kept_auto else "the pick"
+        lines += ["", f"Factors of `auto` in best_gains.toml ({what}):", ""]
         lines += [f"- {k}: {v:.4g}" for k, v in result.best.items()]
     (folder / "report.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
