@@ -97,6 +97,15 @@ def comparable(df: pd.DataFrame) -> pd.DataFrame:
         ),
         (lambda s: s["campaign"].update(robots=["no_such_arm"]), ["robots", "no_such_arm", "ur5"]),
         (lambda s: s["campaign"].update(plants=["gazebo"]), ["plants", "mujoco"]),
+        (lambda s: s["campaign"].update(actuator="kuka"), ["actuator", "franka", "none"]),
+        (lambda s: s["campaign"].update(friction_model="lugre"), ["friction_model", "sign"]),
+        (
+            lambda s: (
+                s["campaign"].update(friction_model="stick_slip"),
+                s["perturbations"].update(coulomb=[0.0, 1.0]),
+            ),
+            ["stick_slip", "frictionloss", "pinocchio"],
+        ),
         (lambda s: s["campaign"].update(episodes=0), ["episodes", "> 0"]),
         (lambda s: s["campaign"].update(episodes=-3), ["episodes", "> 0"]),
         (lambda s: s["campaign"].update(duration=-1.0), ["duration", "> 0"]),
@@ -430,3 +439,114 @@ def test_a_killed_worker_loses_no_episode(tmp_path: Path, dask_cluster: Loopback
     assert len(rows) == 16 and rows["key"].is_unique
     assert sorted(rows["key"]) == sorted(e.key for e in campaign.episodes)
     assert set(rows["status"]) == {"ok"}
+
+
+# --- results keyed on what produced them; infrastructure is not the law ------------------------
+
+
+def _paper_spec(urdf: Path, episodes: int = 2) -> CampaignSpec:
+    data = tiny(episodes=episodes, robots=[str(urdf)], controllers=["smc"])
+    data["perturbations"] = {"payload_kg": [0.0, 0.5]}
+    return CampaignSpec.from_dict(data)
+
+
+def test_a_changed_urdf_or_code_reruns_its_episodes(
+    tmp_path: Path, local_client: Any, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from smc_pin.campaign import fingerprint
+    from smc_pin.robot import known_robots
+
+    urdf = tmp_path / "arm.urdf"
+    text = known_robots()["su_leung_2link"].urdf.read_text()
+    urdf.write_text(text)
+    out = tmp_path / "out"
+    first = Campaign(_paper_spec(urdf)).run(out, local_client, progress=False, log=None)
+    assert first.ran == 2
+    again = Campaign(_paper_spec(urdf)).run(out, local_client, progress=False, log=None)
+    assert again.ran == 0 and again.skipped == 2
+    last = json.loads((out / "summary.json").read_text())["last_run"]
+    assert last["reused"] == 2 and "same robot files" in last["reused_because"]
+    # one link's mass scaled by 1.5 in the file: the old rows move aside, the new robot runs
+    urdf.write_text(text.replace('<mass value="0.5"/>', '<mass value="0.75"/>', 1))
+    said: list[str] = []
+    changed = Campaign(_paper_spec(urdf)).run(out, local_client, progress=False, log=said.append)
+    assert changed.ran == 2 and changed.skipped == 0
+    assert any("other robot files" in s for s in said)
+    last = json.loads((out / "summary.json").read_text())["last_run"]
+    assert last["set_aside"] == {"were made with other robot files (the URDF changed)": 2}
+    assert not np.allclose(changed.episodes["rms"], first.episodes["rms"])  # a new plant
+    aside = pd.read_parquet(out / "other_episodes.parquet")
+    assert sorted(aside["key"]) == sorted(first.episodes["key"])
+    # other code: everything runs anew, and the summary says why
+    monkeypatch.setattr(fingerprint, "code_fingerprint", lambda: "0.1.0+other")
+    recoded = Campaign(_paper_spec(urdf)).run(out, local_client, progress=False, log=None)
+    assert recoded.ran == 2
+    last = json.loads((out / "summary.json").read_text())["last_run"]
+    assert list(last["set_aside"]) == [f"were made by other code ({changed.episodes['code'][0]})"]
+
+
+_LOST: set[str] = set()
+
+
+def _killed(key: str) -> Exception:
+    from types import SimpleNamespace
+
+    worker = SimpleNamespace(address="tcp://127.0.0.1:1")
+    return distributed.scheduler.KilledWorker(key, worker, 0)  # type: ignore[arg-type]
+
+
+def _lose_each_batch_once(episodes: list[Any], controller: Any = None) -> list[dict[str, Any]]:
+    """A worker lost on the first attempt of every batch (in-process cluster: shared state)."""
+    from smc_pin.campaign import run_batch
+
+    if episodes[0].key not in _LOST:
+        _LOST.add(episodes[0].key)
+        raise _killed(episodes[0].key)
+    return run_batch(episodes, controller)
+
+
+def _always_lost(episodes: list[Any], controller: Any = None) -> list[dict[str, Any]]:
+    raise distributed.comm.CommClosedError("connection to the worker lost (test)")
+
+
+def test_infrastructure_failures_are_retried_and_not_counted_against_the_law(
+    tmp_path: Path, local_client: Any, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from smc_pin.campaign import campaign as campaign_module
+
+    spec = CampaignSpec.from_dict(tiny(episodes=2))
+    # lost once per task: retried in the run, every episode a controller outcome
+    monkeypatch.setattr(campaign_module, "run_batch", _lose_each_batch_once)
+    result = Campaign(spec).run(tmp_path / "a", local_client, progress=False, log=None)
+    assert _LOST and list(result.episodes["status"]) == ["ok"] * 4
+    assert set(result.episodes["failure_kind"]) == {""}
+    # lost on every attempt: recorded as infrastructure, not against the law (another seed:
+    # other task keys than the first run's, which the cluster may still hold)
+    spec = CampaignSpec.from_dict(tiny(episodes=2, seed=9))
+    monkeypatch.setattr(campaign_module, "run_batch", _always_lost)
+    lost = Campaign(spec).run(tmp_path / "b", local_client, progress=False, log=None)
+    rows = lost.episodes
+    assert list(rows["status"]) == ["failed"] * 4
+    assert set(rows["failure_kind"]) == {"infrastructure"}
+    assert all("after 3 attempts: CommClosedError" in m for m in rows["message"])
+    for combo in lost.summary:
+        assert combo["failed"] == 0 and combo["diverged"] == 0 and combo["infrastructure"] == 2
+        assert combo["episodes"] == 2 and math.isnan(combo["success_rate"])
+    assert "(+2 infrastructure)" in (tmp_path / "b" / "summary.md").read_text()
+    # on resume they run again
+    monkeypatch.undo()
+    said: list[str] = []
+    resumed = Campaign(spec).run(tmp_path / "b", local_client, progress=False, log=said.append)
+    assert resumed.ran == 4 and list(resumed.episodes["status"]) == ["ok"] * 4
+    assert any("4 episodes lost to the infrastructure last time" in s for s in said)
+    assert set(resumed.episodes["failure_kind"]) == {""}
+
+
+def test_a_controller_failure_is_the_laws() -> None:
+    from smc_pin.campaign import is_infrastructure_error
+
+    spec = CampaignSpec.from_dict(tiny(episodes=1, controllers=["smc"], actuator="franka"))
+    row = run_episode(episodes_of(spec)[0])  # franka's 7 joint limits on the 6-joint ur5
+    assert row["status"] == "failed" and row["failure_kind"] == "controller"
+    assert is_infrastructure_error(_killed("k"))
+    assert is_infrastructure_error(MemoryError()) and not is_infrastructure_error(ValueError())

@@ -250,3 +250,40 @@ def test_plant_options_belong_to_the_plant():
     reference = SinusoidTrajectory(robot.neutral(), 0.1, 0.5)
     with pytest.raises(ConfigurationError, match=r"friction.*MujocoPlant constructor"):
         simulate(MujocoPlant(robot), controller, reference, 0.01, friction=Friction(0.1))
+
+
+def test_the_three_engines_agree_open_loop_under_coulomb_friction() -> None:
+    """ur5, 2 N·m of Coulomb friction on every joint, 0.3 s open loop: the gravity torque at
+    q0 plus offsets, two wrist joints' below F_c (the joint stays put, dithering about zero
+    velocity) and four above (it slides). One model, `sign`, in all three engines: they agree
+    to a few mrad, and the held joints hold in each (MuJoCo's frictionloss, the old MuJoCo
+    model, lets joint 4 creep 4.6 mrad here). Stick-slip is MuJoCo's by name only."""
+    robot = cached_robot("ur5")
+    q0 = robot.home()
+    g = PinocchioPlant(robot).bias_torque(q0)
+    offset = np.array([3.0, 4.0, -3.0, 1.5, -0.5, 2.5])
+    below = np.abs(offset) < 2.0
+    moved = {}
+    for friction in (None, Friction(0.0, 2.0)):
+        for engine in ENGINES:
+            plant = make_plant(robot, engine, dt=1e-4, friction=friction)
+            plant.reset(q0)
+            for _ in range(300):
+                plant.advance(g + offset, 1e-3)
+            moved[engine, friction is None] = plant.q - q0
+            plant.close()
+    for engine in ENGINES:
+        dq = moved[engine, False]
+        assert np.max(np.abs(dq[below])) < 1e-3  # held by friction
+        assert np.all(np.abs(dq[~below]) > 0.01)  # sliding
+        assert np.all(np.abs(dq[~below]) < np.abs(moved[engine, True][~below]))  # slowed
+        assert np.max(np.abs(dq - moved["pinocchio", False])) < 5e-3
+    # stick-slip is MuJoCo's frictionloss: the others refuse it by name
+    for engine in ("pinocchio", "pybullet"):
+        with pytest.raises(ConfigurationError, match="no stick-slip"):
+            make_plant(robot, engine, friction=Friction(0.0, 2.0, "stick_slip"))
+    stick = make_plant(robot, "mujoco", friction=Friction(0.0, 2.0, "stick_slip"))
+    assert np.all(stick.model.dof_frictionloss == 2.0)
+    stick.close()
+    with pytest.raises(ConfigurationError, match="friction model must be one of"):
+        Friction(0.0, 1.0, "lugre")

@@ -269,3 +269,131 @@ def test_unreadable_specs_and_gains_say_what_and_where(tmp_path):
             read(bad)
         with pytest.raises(ConfigurationError, match=f"cannot read {what} .*missing.toml"):
             read(tmp_path / "missing.toml")
+
+
+# --- determinism, fingerprints, failures, the held-out guard ----------------------------------
+
+
+def _local(n):
+    return distributed.LocalCluster(
+        n_workers=n, threads_per_worker=1, processes=False, protocol="tcp://",
+        host="127.0.0.1", dashboard_address="127.0.0.1:0",
+    )  # fmt: skip
+
+
+def test_the_study_does_not_depend_on_the_worker_count(tmp_path):
+    """1 and 2 workers, past the sampler's start-up trials: the same trials, the same pick."""
+    spec = _spec(batch=2, startup_trials=2)
+    results, trials = [], []
+    for n in (1, 2):
+        with _local(n) as cluster, distributed.Client(cluster) as c:
+            results.append(tune(spec, 6, tmp_path / str(n), client=c, progress=False, log=None))
+        trials.append(_trials(tmp_path / str(n)))
+    assert results[0].workers == 1 and results[1].workers == 2
+    assert [t["params"] for t in trials[0]] == [t["params"] for t in trials[1]]
+    assert [t["values"] for t in trials[0]] == [t["values"] for t in trials[1]]
+    assert len({tuple(sorted(t["params"].items())) for t in trials[0]}) == 6  # TPE past start-up
+    assert results[0].best == results[1].best and results[0].verdict == results[1].verdict
+
+
+def test_a_changed_spec_on_the_same_storage_is_refused(client, tmp_path):
+    tune(_spec(), 1, tmp_path, client=client, progress=False, log=None)
+    changed = _spec(max_saturation=0.2)
+    with pytest.raises(ConfigurationError, match="made from another spec"):
+        tune(changed, 2, tmp_path, client=client, progress=False, log=None)
+
+
+def test_an_interrupted_auto_trial_is_run_again(client, tmp_path, monkeypatch):
+    from smc_pin.tuning import study as study_module
+
+    real = study_module._evaluate
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(study_module, "_evaluate", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        tune(_spec(chattering_vs_auto=1.5), 3, tmp_path, client=client, progress=False, log=None)
+    assert not (tmp_path / "study.json").exists()  # interrupted in the first round
+    monkeypatch.setattr(study_module, "_evaluate", real)
+    said: list[str] = []
+    result = tune(_spec(chattering_vs_auto=1.5), 3, tmp_path, client=client, progress=False,
+                  log=said.append)  # fmt: skip
+    trials = _trials(tmp_path)
+    autos = [t for t in trials if t["auto"]]
+    assert any("auto trial did not complete" in s for s in said)
+    assert [t["state"] for t in autos] == ["FAIL", "COMPLETE"]  # the lost one, then again
+    assert autos[1]["params"] == dict.fromkeys(_spec().parameters, 1.0)
+    assert result.trials == 3
+    # chattering_vs_auto is in force: each trial's feasibility against the auto trial's
+    auto_chat = autos[1]["summary"]["chattering"]
+    for t in trials:
+        if t["state"] == "COMPLETE" and t["summary"]["failed"] == 0:
+            over = t["summary"]["chattering"] > 1.5 * auto_chat
+            saturated = t["summary"]["saturation"] > 0.05
+            assert t["feasible"] == (not over and not saturated)
+
+
+def _raise_for_small_lambda(episodes, factors):
+    from smc_pin.tuning import run_trial_batch
+
+    if factors.get("Lambda", 1.0) < 1.0:
+        raise ValueError("a task that raises")
+    return run_trial_batch(episodes, factors)
+
+
+def test_a_raising_task_fails_its_trial_and_the_study_goes_on(client, tmp_path, monkeypatch):
+    from smc_pin.tuning import study as study_module
+
+    monkeypatch.setattr(study_module, "run_trial_batch", _raise_for_small_lambda)
+    spec = _spec(ranges={"Lambda": [0.5, 2.0]})
+    result = tune(spec, 4, tmp_path, client=client, progress=False, log=None)
+    trials = _trials(tmp_path)
+    failed = [t for t in trials if t["state"] == "FAIL"]
+    assert failed and all("ValueError: a task that raises" in t["error"] for t in failed)
+    assert all(t["params"]["Lambda"] < 1.0 for t in failed)
+    assert result.trials == 4  # four complete trials in the end: the study went on
+    assert not client.processing() or not any(client.processing().values())  # none left
+
+
+def _summary(trimmed, rate=100.0, failed=0):
+    nan = math.nan
+    return summarize_rows([]).__class__(
+        p50_rms=trimmed, p95_rms=trimmed, mean_rms=trimmed, max_rms=trimmed, chattering=10.0,
+        p95_chattering=10.0, saturation=0.0, max_saturation=0.0, failed=failed, episodes=10,
+        trimmed_rms=trimmed, cvar_rms=nan, torque_rate=rate, max_torque_rate=rate,
+    )  # fmt: skip
+
+
+def test_the_pick_never_loses_to_auto_held_out():
+    from smc_pin.tuning import choose_on_held_out
+
+    spec = _spec(objective="trimmed_rms", max_torque_rate=1000.0)
+    auto = _summary(0.30)
+    # better on training (0.1), worse held out (0.35): auto is kept, and said
+    kept = choose_on_held_out(spec, [(4, 0.1, _summary(0.35))], auto)
+    assert kept.number is None and kept.verdict.startswith("auto kept: none of the 1 best")
+    assert "0.35" in kept.verdict and "0.3" in kept.verdict
+    # better held out, but one episode above the torque-rate limit: not picked either
+    fast = choose_on_held_out(spec, [(4, 0.1, _summary(0.2, rate=1500.0))], auto)
+    assert fast.number is None and "infeasible there" in fast.verdict
+    # a failed held-out episode: not picked
+    assert choose_on_held_out(spec, [(4, 0.1, _summary(0.2, failed=1))], auto).number is None
+    # of two that beat auto, the better held out, whatever their training order
+    two = [(4, 0.1, _summary(0.28)), (7, 0.2, _summary(0.25))]
+    pick = choose_on_held_out(spec, two, auto)
+    assert pick.number == 7 and pick.held_out.trimmed_rms == 0.25
+    assert [c["beats_auto"] for c in pick.checked] == [True, True]
+    assert choose_on_held_out(spec, [], auto).verdict == "auto kept: no feasible trial"
+
+
+def test_new_tuning_keys_are_checked():
+    spec = _spec(robot="su_leung_2link", batch=3, max_failed=1, max_torque_rate=900)
+    assert spec.batch == 3 and spec.max_failed == 1 and spec.max_torque_rate == 900.0
+    for bad, text in (
+        ({"batch": 0}, "batch must be an integer >= 1"),
+        ({"max_torque_rate": -1}, "max_torque_rate must be a rate > 0"),
+        ({"objective": "torque_rat"}, "objective must be one or two"),
+    ):
+        with pytest.raises(ConfigurationError, match=text):
+            _spec(**bad)

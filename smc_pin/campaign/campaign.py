@@ -20,6 +20,7 @@ import dataclasses
 import math
 import os
 import time
+import uuid
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -150,7 +151,10 @@ class Campaign:
                     f"{len(pending)} episodes in {len(batches)} tasks on {n_workers} workers "
                     f"({_address(client)})"
                 )
-                keys = [f"smc-pin-episodes-{b[0].key}-{len(b)}" for b in batches]
+                # a fresh token per run: a cluster that still remembers an earlier run's failed
+                # task of the same key would hand its error back instead of running it
+                token = uuid.uuid4().hex[:8]
+                keys = [f"smc-pin-episodes-{b[0].key}-{len(b)}-{token}" for b in batches]
                 tasks = [(b,) for b in batches]
                 with _Bar(len(pending), self.spec.name, progress) as bar:
                     for outcome in run_tasks(client, run_batch, tasks, keys=keys):

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import logging
 import os
+import uuid
 from collections.abc import Callable, Iterator, Sequence
 from typing import TYPE_CHECKING, Any, NamedTuple
 
@@ -85,8 +86,8 @@ def run_tasks(
         client: the Dask client.
         fn: the task function (importable: the workers unpickle it by name).
         tasks: the arguments of each task.
-        keys: optional Dask keys, one per task (a retry appends `-retry<n>`); default
-            random keys (`pure=False`).
+        keys: optional Dask keys, one per task (a retry appends `-retry<n>-<random>`, a key
+            the cluster has not seen); default random keys (`pure=False`).
         retries: how many times an infrastructure failure is resubmitted.
     """
     from distributed import as_completed
@@ -94,7 +95,7 @@ def run_tasks(
     def submit(i: int, attempt: int) -> Any:
         if keys is None:
             return client.submit(fn, *tasks[i], pure=False)
-        key = keys[i] if attempt == 1 else f"{keys[i]}-retry{attempt - 1}"
+        key = keys[i] if attempt == 1 else f"{keys[i]}-retry{attempt - 1}-{uuid.uuid4().hex[:6]}"
         return client.submit(fn, *tasks[i], key=key)
 
     pending: dict[Any, tuple[int, int]] = {}

@@ -196,27 +196,33 @@ def episodes_of(spec: CampaignSpec) -> list[Episode]:
 
 
 @functools.lru_cache(maxsize=8)
-def nominal_robot(robot: str) -> Robot:
-    """The robot as the controller knows it (cached per worker process)."""
+def nominal_robot(robot: str, robot_sha: str = "") -> Robot:
+    """The robot as the controller knows it (cached per worker process).
+
+    Args:
+        robot: a robot name or URDF path.
+        robot_sha: the fingerprint of its files (`Episode.robot_sha`): part of the cache key,
+            so a worker that outlives an edit of the URDF loads the new file.
+    """
     from smc_pin.robot import load_robot
 
     return load_robot(robot, load_geometry=False)
 
 
 @functools.lru_cache(maxsize=16)
-def _regressor(robot: str, thread: int) -> SlotineLiRegressor:
+def _regressor(robot: str, robot_sha: str, thread: int) -> SlotineLiRegressor:
     from smc_pin.regressor import SlotineLiRegressor
 
-    return SlotineLiRegressor(nominal_robot(robot), "base")
+    return SlotineLiRegressor(nominal_robot(robot, robot_sha), "base")
 
 
-def nominal_regressor(robot: str) -> SlotineLiRegressor:
+def nominal_regressor(robot: str, robot_sha: str = "") -> SlotineLiRegressor:
     """The nominal robot's base-basis regressor, cached per worker thread (buffers not shared).
 
     Finding the base parameters costs about a second on a 7-joint arm, more than a 1 s
     episode; the result depends on the kinematics only (seeded), so a cached one is the same.
     """
-    return _regressor(robot, threading.get_ident())
+    return _regressor(robot, robot_sha, threading.get_ident())
 
 
 def plant_robot(ep: Episode, robot: Robot) -> Robot:
@@ -341,7 +347,7 @@ def run_episode(ep: Episode, controller: ControllerFactory | None = None) -> dic
     row.update(status="ok", failure_kind="")
     t_after = ep.duration / 2
     try:
-        robot = nominal_robot(ep.robot)
+        robot = nominal_robot(ep.robot, ep.robot_sha)
         base = SensorModel.realistic() if ep.sensing == "realistic" else SensorModel()
         sensor = replace(base, delay_periods=base.delay_periods + ep.delay_periods)
         actuator = ActuatorModel.named(ep.actuator)
@@ -353,7 +359,8 @@ def run_episode(ep: Episode, controller: ControllerFactory | None = None) -> dic
             reference = SinusoidTrajectory(q_ref, 0.4, 0.25, model=robot.model)
         error = np.full(robot.nv, ep.initial_error_rad)
         q0 = np.asarray(pin.integrate(robot.model, q_ref, error))
-        setup = EpisodeSetup(ep, robot, nominal_regressor(ep.robot), q_ref, sensor, actuator)
+        reg = nominal_regressor(ep.robot, ep.robot_sha)
+        setup = EpisodeSetup(ep, robot, reg, q_ref, sensor, actuator)
         law, estimator = factory(setup)
         friction = (
             Friction(ep.viscous, ep.coulomb, ep.friction_model)

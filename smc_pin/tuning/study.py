@@ -564,11 +564,12 @@ def _write_best_gains(
     folder: Path, spec: TuningSpec, factors: dict[str, float], number: int | None
 ) -> None:
     """best_gains.toml: the picked gains (or auto's) for the spec's robot, sensing and delay."""
-    from smc_pin.campaign import nominal_regressor, nominal_robot
+    from smc_pin.campaign import nominal_regressor, nominal_robot, robot_fingerprint
     from smc_pin.sensing import SensorModel
 
-    robot = nominal_robot(spec.robot)
-    reg = nominal_regressor(spec.robot)
+    sha = robot_fingerprint(spec.robot)
+    robot = nominal_robot(spec.robot, sha)
+    reg = nominal_regressor(spec.robot, sha)
     camp = spec.campaign
     sensor = SensorModel.realistic() if "realistic" in camp.sensing else SensorModel()
     cartesian = camp.space == "cartesian"
