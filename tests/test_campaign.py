@@ -23,7 +23,10 @@ from smc_pin import SmcPinError
 from smc_pin.campaign import Campaign, CampaignSpec, episodes_of, run_episode
 from smc_pin.campaign.bench import LoopbackCluster
 from smc_pin.cli.main import main
+from smc_pin.controllers import arm_controller
 from smc_pin.errors import SimulationError
+
+from .conftest import cached_robot
 
 distributed = pytest.importorskip("distributed")
 
@@ -544,6 +547,13 @@ def test_infrastructure_failures_are_retried_and_not_counted_against_the_law(
 
 def test_a_controller_failure_is_the_laws() -> None:
     from smc_pin.campaign import is_infrastructure_error
+    from smc_pin.campaign.episode import _torque_limit
+
+    # the saturation column reads the SMCs' limit where they hold it (on their law)
+    robot = cached_robot("ur5")
+    for name in ("SMC bound estimation", "classic SMC", "computed torque"):
+        limit = _torque_limit(arm_controller(name, robot, robot.home()))
+        assert np.array_equal(limit, robot.effort_limit)
 
     spec = CampaignSpec.from_dict(tiny(episodes=1, controllers=["smc"], actuator="franka"))
     row = run_episode(episodes_of(spec)[0])  # franka's 7 joint limits on the 6-joint ur5

@@ -16,6 +16,7 @@ out-of-memory kill) is retried, and its episodes, if it still fails, are recorde
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 import os
@@ -131,7 +132,8 @@ class Campaign:
         reasons = _set_aside_reasons(done, self.episodes)
         for reason, count in reasons.items():
             say(f"{count} rows in {folder} {reason}: set aside in {_OTHER}, run anew")
-        retry = sum(1 for ep in pending if len(done) and ep.key in set(done["key"]))
+        seen = set(done["key"]) if len(done) else set()
+        retry = sum(1 for ep in pending if ep.key in seen)
         if retry:
             say(f"{retry} episodes lost to the infrastructure last time: run again")
         if skipped:
@@ -156,8 +158,9 @@ class Campaign:
                 token = uuid.uuid4().hex[:8]
                 keys = [f"smc-pin-episodes-{b[0].key}-{len(b)}-{token}" for b in batches]
                 tasks = [(b,) for b in batches]
-                with _Bar(len(pending), self.spec.name, progress) as bar:
-                    for outcome in run_tasks(client, run_batch, tasks, keys=keys):
+                outcomes = contextlib.closing(run_tasks(client, run_batch, tasks, keys=keys))
+                with _Bar(len(pending), self.spec.name, progress) as bar, outcomes as results:
+                    for outcome in results:
                         rows = _rows_of(outcome, batches[outcome.task])
                         _write_part(parts, rows)
                         ran_rows += rows

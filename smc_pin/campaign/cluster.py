@@ -13,7 +13,7 @@ from __future__ import annotations
 import logging
 import os
 import uuid
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Generator, Sequence
 from typing import TYPE_CHECKING, Any, NamedTuple
 
 if TYPE_CHECKING:
@@ -79,7 +79,7 @@ def run_tasks(
     *,
     keys: Sequence[str] | None = None,
     retries: int = RETRIES,
-) -> Iterator[TaskOutcome]:
+) -> Generator[TaskOutcome, None, None]:
     """Submit `fn(*args)` for every `args` of `tasks`; yield outcomes as they finish.
 
     Args:

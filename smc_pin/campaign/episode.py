@@ -286,6 +286,14 @@ def campaign_controller(setup: EpisodeSetup) -> tuple[Controller, StateEstimator
     return controller, observer
 
 
+def _torque_limit(law: Any) -> Any:
+    """The law's torque limit `(nv,)` [N·m] or None (the SMCs hold it on their `law`)."""
+    limit = getattr(law, "torque_limit", None)
+    if limit is None:
+        limit = getattr(getattr(law, "law", None), "torque_limit", None)
+    return limit
+
+
 def _saturation(u: np.ndarray, limit: Any) -> float:
     """The share of samples where some joint's torque is at its limit (0.1 % of it)."""
     if limit is None or u.size == 0:
@@ -388,8 +396,7 @@ def run_episode(ep: Episode, controller: ControllerFactory | None = None) -> dic
         row.update(rms=float(rms), max=float(mx), peak_torque=float(np.max(peak)))
         row.update(chattering=float(np.sum(variation)))
         window = result.t >= t_after - 1e-12
-        limit = getattr(law, "torque_limit", None)
-        row["saturation"] = _saturation(result.u[window], limit)
+        row["saturation"] = _saturation(result.u[window], _torque_limit(law))
         row["max_torque_rate"], row["rate_limit_share"] = _torque_rates(result)
     except SmcPinError as exc:
         diverged = type(exc).__name__ == "SimulationError"

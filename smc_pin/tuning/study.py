@@ -23,6 +23,7 @@ The best feasible trial is then run on the held-out draws (`held_out_seed`) toge
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import time
@@ -245,12 +246,13 @@ def _evaluate(
             tasks.append((chunk, factors))
     parts: dict[tuple[int, int], list[dict[str, Any]]] = {}
     errors: dict[int, BaseException] = {}
-    for outcome in run_tasks(client, run_trial_batch, tasks):
-        k, c = owner[outcome.task]
-        if outcome.error is not None:
-            errors.setdefault(k, outcome.error)
-        else:
-            parts[(k, c)] = list(outcome.value)
+    with contextlib.closing(run_tasks(client, run_trial_batch, tasks)) as outcomes:
+        for outcome in outcomes:
+            k, c = owner[outcome.task]
+            if outcome.error is not None:
+                errors.setdefault(k, outcome.error)
+            else:
+                parts[(k, c)] = list(outcome.value)
     out: list[list[dict[str, Any]] | BaseException] = []
     for k in range(len(sets)):
         if k in errors:
