@@ -171,8 +171,12 @@ def test_mujoco_viscous_friction_matches_the_pinocchio_plant():
         mj.advance(g0, 1e-3)
     assert _gap(robot, rk4, mj) < 1e-8
     np.testing.assert_allclose(mj.model.dof_damping, friction.coefficients(robot.nv)[0][::1])
+    # Coulomb friction: sgn(q̇) applied by the plant (the default model), or MuJoCo's own
+    # frictionloss by name
     coulomb = MujocoPlant(robot, friction=Friction(coulomb=0.7))
-    assert np.all(coulomb.model.dof_frictionloss == 0.7)
+    assert np.all(coulomb.model.dof_frictionloss == 0.0)
+    stick = MujocoPlant(robot, friction=Friction(coulomb=0.7, model="stick_slip"))
+    assert np.all(stick.model.dof_frictionloss == 0.7)
 
 
 def test_closed_loop_on_mujoco_matches_pinocchio():
