@@ -7,6 +7,7 @@ second, so the study's logic is what is tested; the gains' quality is the benchm
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 
@@ -377,6 +378,9 @@ def test_the_pick_never_loses_to_auto_held_out():
     # better held out, but one episode above the torque-rate limit: not picked either
     fast = choose_on_held_out(spec, [(4, 0.1, _summary(0.2, rate=1500.0))], auto)
     assert fast.number is None and "infeasible there" in fast.verdict
+    # a better trimmed mean held out but a worse p95: not picked (p95 never above auto's)
+    worse_tail = dataclasses.replace(_summary(0.2), p95_rms=0.5)
+    assert choose_on_held_out(spec, [(4, 0.1, worse_tail)], auto).number is None
     # a failed held-out episode: not picked
     assert choose_on_held_out(spec, [(4, 0.1, _summary(0.2, failed=1))], auto).number is None
     # of two that beat auto, the better held out, whatever their training order

@@ -322,9 +322,10 @@ def choose_on_held_out(
 
     A candidate `(number, training objective, held-out figures)` qualifies when it is
     feasible on the held-out draws (the spec's constraints: failures, saturation, torque rate
-    on every episode, chattering against auto's there) and its held-out first objective is
-    below `auto`'s; the qualifying one of least held-out objective is picked. When none
-    qualifies, `auto` is kept and the verdict says why.
+    on every episode, chattering against auto's there), its held-out first objective is below
+    `auto`'s, and its held-out p95 RMS is not above `auto`'s (whatever the objective); the
+    qualifying one of least held-out objective is picked. When none qualifies, `auto` is kept
+    and the verdict says why.
     """
     objective = spec.objective[0]
     auto_value = auto.value(objective)
@@ -333,10 +334,11 @@ def choose_on_held_out(
     for number, train_value, summary in candidates:
         value = summary.value(objective)
         ok_there = _spec_violation(spec, summary, auto.chattering) <= 0
-        beats = ok_there and math.isfinite(value) and value < auto_value
+        p95_ok = not summary.p95_rms > auto.p95_rms  # NaN (nothing ran) is no worse
+        beats = ok_there and p95_ok and math.isfinite(value) and value < auto_value
         checked.append(
             {"number": number, "train": train_value, "held_out": value,
-             "feasible": ok_there, "beats_auto": beats}
+             "p95_rms": summary.p95_rms, "feasible": ok_there, "beats_auto": beats}
         )  # fmt: skip
         if beats and (best is None or value < best[1].value(objective)):
             best = (number, summary)
@@ -351,12 +353,14 @@ def choose_on_held_out(
         why = "no feasible trial"
     else:
         theirs = ", ".join(
-            f"{c['held_out']:.4g}" + ("" if c["feasible"] else " (infeasible there)")
+            f"{c['held_out']:.4g} (p95 {c['p95_rms']:.4g})"
+            + ("" if c["feasible"] else ", infeasible there")
             for c in checked
         )
         why = (
             f"none of the {len(candidates)} best trials beat auto on the held-out draws "
-            f"(auto's held-out {objective} {auto_value:.4g}; theirs: {theirs})"
+            f"(auto's held-out {objective} {auto_value:.4g}, p95 RMS {auto.p95_rms:.4g}; "
+            f"theirs: {theirs})"
         )
     auto_ok = _spec_violation(spec, auto, auto.chattering) <= 0
     verdict = f"auto kept: {why}" + (
