@@ -710,8 +710,9 @@ def _write_report(folder: Path, spec: TuningSpec, result: TuningResult) -> None:
     if result.candidates:
         lines += ["", "Candidates checked on the held-out draws:", ""]
         lines += [
-            f"- trial {c['number']}: training {c['train']:.4g}, held out {c['held_out']:.4g}, "
-            f"feasible there: {c['feasible']}, beats auto: {c['beats_auto']}"
+            f"- trial {c['number']}: training {c['train']:.4g}, held out {c['held_out']:.4g} "
+            f"(p95 RMS {c['p95_rms']:.4g}), feasible there: {c['feasible']}, beats auto: "
+            f"{c['beats_auto']}"
             for c in result.candidates
         ]
     if result.best is not None:
