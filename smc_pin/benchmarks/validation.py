@@ -44,9 +44,14 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from smc_pin.benchmarks.quality import _arm_controllers
-from smc_pin.controllers import CartesianSMC, Controller, JointSMC, StateEstimator
-from smc_pin.controllers.gains import auto_joint_gains
+from smc_pin.controllers import (
+    CartesianSMC,
+    Controller,
+    JointSMC,
+    StateEstimator,
+    arm_controller,
+    arm_estimator,
+)
 from smc_pin.errors import SmcPinError
 from smc_pin.plants import ENGINES, Friction, make_plant
 from smc_pin.regressor import SlotineLiRegressor
@@ -273,15 +278,11 @@ def _controller(
     if spec.controller == NO_OBSERVER:  # gains for exact positions, fed the raw sensor
         return JointSMC.auto(reg, dt, q_ref=q_ref, actuator=drive), None
     known = None if sensor.is_exact else sensor
-    baselines = _arm_controllers(
-        robot, q_ref, spec.space == "cartesian", actuator=drive, sensor=known
-    )
-    ctrl = baselines[spec.controller]
-    if sensor.is_exact or getattr(ctrl, "estimator", None) is not None:
-        return ctrl, None
-    # the SMC's own (rate-aware) observer, a fresh one, in front of the law
-    shared = auto_joint_gains(reg, dt, q_ref=q_ref, sensor=sensor, actuator=drive)["estimator"]
-    return ctrl, shared
+    ctrl = arm_controller(
+        spec.controller, robot, q_ref, cartesian=spec.space == "cartesian", regressor=reg,
+        control_dt=dt, sensor=known, actuator=drive,
+    )  # fmt: skip
+    return ctrl, arm_estimator(ctrl, reg, q_ref, control_dt=dt, sensor=known, actuator=drive)
 
 
 def _scenario(spec: ValidationSpec, robot: Robot) -> tuple[Any, np.ndarray, np.ndarray]:
