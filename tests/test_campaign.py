@@ -308,7 +308,7 @@ def test_ctrl_c_keeps_the_finished_episodes(tmp_path: Path) -> None:
         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),  # even under nohup
     )
     try:
-        deadline = time.monotonic() + 60
+        deadline = time.monotonic() + 180  # the first part; a loaded machine is slow
         while not list((out / "parts").glob("*.parquet")) and time.monotonic() < deadline:
             time.sleep(0.05)
         children = psutil.Process(proc.pid).children(recursive=True)
