@@ -26,6 +26,9 @@ from smc_pin.errors import ConfigurationError, InputError, SimulationError
 from smc_pin.plants import INTEGRATORS, Friction, PinocchioPlant, Plant
 from smc_pin.robot import Robot
 from smc_pin.sensing import ActuatorModel, MeasurementNoise, SensorModel
+from smc_pin.sensing.actuator_model import Actuator
+from smc_pin.sensing.sensor_model import Sensor
+from smc_pin.simulation.loop import ControlCycle, CycleStages
 from smc_pin.simulation.result import SimulationResult
 
 __all__ = ["INTEGRATORS", "simulate"]
@@ -190,15 +193,9 @@ def simulate(
     if not joint_space:
         for key in ("q_d", "v_d", "q_error"):
             rec[key].fill(np.nan)
-    limits = _PositionLimits(robot)
     bar = tqdm(
         total=n_steps, desc="simulating", unit="step", delay=2.0, disable=not progress, leave=False
     )
-    r_q, r_v, r_qd, r_vd, r_qe = rec["q"], rec["v"], rec["q_d"], rec["v_d"], rec["q_error"]
-    r_u, r_uc, r_s, r_eta, r_sigma, r_x, r_xe = (
-        rec[key] for key in ("u", "u_command", "s", "eta", "sigma", "x", "x_error")
-    )
-    vector_space = robot.vector_space
     engine.reset(q, v)
     drive = None
     held = np.zeros(nv)
@@ -206,52 +203,12 @@ def simulate(
         held = engine.bias_torque(q, v)
         drive = actuator.make(nv, dt)
         drive.reset(held)
+    stages = _SimulationStages(
+        engine, controller, reference, rec, dt, n_steps, q, v,
+        None if exact else sense, estimator, lead, drive, max_velocity, bar,
+    )  # fmt: skip
     try:
-        for k in range(n):
-            t = k * dt
-            ref = reference(t)
-            q_meas, v_meas = (q, v) if exact else sense.measure(q, v)
-            ref_ctrl = ref
-            if estimator is not None:
-                q_meas, v_meas = estimator.update(q_meas, v_meas)
-                if lead:
-                    ref_ctrl = reference(t + lead)
-            u = controller.step(q_meas, v_meas, ref_ctrl[0], ref_ctrl[1], ref_ctrl[2], dt)
-            if estimator is not None:
-                estimator.commanded(u)
-            r_uc[k] = u
-            if not exact:
-                u = sense.actuate(u)
-            if drive is not None:
-                bad = np.asarray(u, dtype=float)
-                if bad.shape == (nv,) and not np.all(np.isfinite(bad)):
-                    _raise_bad_torque(robot, t, bad)
-                u = drive.apply(u)
-            r_q[k], r_v[k] = q, v
-            if joint_space:
-                r_qd[k], r_vd[k] = ref[0], ref[1]
-                if vector_space:
-                    np.subtract(q, ref[0], out=r_qe[k])
-                else:
-                    r_qe[k] = pin.difference(robot.model, ref[0], q)
-            if task_controller is not None:
-                r_x[k] = task_controller.frame_position(q)
-                r_xe[k] = task_controller.task_error_at(q, ref[0])
-            r_u[k], r_s[k] = u, controller.s
-            r_eta[k], r_sigma[k] = controller.eta, controller.sigma
-            if k == n_steps:
-                break
-            try:
-                engine.advance(u, dt)  # checks the torque before it moves anything
-            except InputError:
-                bad = np.asarray(u, dtype=float)
-                if bad.shape != (nv,) or np.all(np.isfinite(bad)):
-                    raise  # a wrong shape: the controller's error, as the plant words it
-                _raise_bad_torque(robot, t, bad)
-            q, v = engine.read()
-            _check_divergence(robot, t + dt, q, v, max_velocity)
-            limits.check(t + dt, q)
-            bar.update(1)
+        ControlCycle(stages).run()
     finally:
         bar.close()
     described = dict(info or {}, integrator=getattr(engine, "integrator", engine.engine))
@@ -268,6 +225,121 @@ def simulate(
             rate_limited=activity.rate_limited.tolist(),
         )
     return SimulationResult(control_dt=dt, plant_dt=h, info=described, **rec)
+
+
+class _SimulationStages(CycleStages):
+    """`simulate`'s stages (`smc_pin.simulation.loop`), paced by the plant.
+
+    sensor: the plant's true state at `t_k`, stamped into row `k` of the log (the plant moves
+    on from it), through the `Sensor`; estimator: the optional `StateEstimator`; controller:
+    the law against the reference at `t_k` (`t_k + lead` with a predicting estimator), its
+    output kept as `u_command`; actuator: the sensor's actuation delay, then the drive;
+    plant: one control period of integration (none after the last sample), with the
+    divergence and position-limit checks; log: the rest of row `k`.
+    """
+
+    def __init__(
+        self,
+        engine: Plant,
+        controller: Controller,
+        reference: Reference,
+        rec: dict[str, np.ndarray],
+        dt: float,
+        n_steps: int,
+        q: np.ndarray,
+        v: np.ndarray,
+        sense: Sensor | None,
+        estimator: StateEstimator | None,
+        lead: float,
+        drive: Actuator | None,
+        max_velocity: float,
+        bar: Any,
+    ) -> None:
+        robot = engine.robot
+        self.engine, self.controller, self.reference = engine, controller, reference
+        self.robot, self.dt, self.n_steps = robot, dt, n_steps
+        self.q, self.v = q, v
+        self.sensor, self.estimator, self.lead, self.drive = sense, estimator, lead, drive
+        self.max_velocity, self.bar = max_velocity, bar
+        self.limits = _PositionLimits(robot)
+        self.k = -1
+        self.t = 0.0
+        self.ref: Sequence[Any] = ()
+        self.joint_space = isinstance(controller, JointController)
+        self.task = controller if isinstance(controller, TaskController) else None
+        self.vector_space = robot.vector_space
+        self.nv = robot.nv
+        self.r_q, self.r_v, self.r_qd, self.r_vd, self.r_qe = (
+            rec[key] for key in ("q", "v", "q_d", "v_d", "q_error")
+        )
+        self.r_u, self.r_uc, self.r_s, self.r_eta, self.r_sigma, self.r_x, self.r_xe = (
+            rec[key] for key in ("u", "u_command", "s", "eta", "sigma", "x", "x_error")
+        )
+
+    def sense(self) -> tuple[np.ndarray, np.ndarray] | None:
+        k = self.k = self.k + 1
+        if k > self.n_steps:
+            return None
+        self.t = k * self.dt
+        q, v = self.q, self.v
+        self.r_q[k], self.r_v[k] = q, v
+        return (q, v) if self.sensor is None else self.sensor.measure(q, v)
+
+    def estimate(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        estimator = self.estimator
+        return (q, v) if estimator is None else estimator.update(q, v)
+
+    def control(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        t, reference = self.t, self.reference
+        ref = self.ref = reference(t)
+        ref_ctrl = reference(t + self.lead) if self.lead else ref
+        u = self.controller.step(q, v, ref_ctrl[0], ref_ctrl[1], ref_ctrl[2], self.dt)
+        if self.estimator is not None:
+            self.estimator.commanded(u)
+        self.r_uc[self.k] = u
+        return u
+
+    def actuate(self, u: np.ndarray) -> np.ndarray:
+        if self.sensor is not None:
+            u = self.sensor.actuate(u)
+        if self.drive is not None:
+            bad = np.asarray(u, dtype=float)
+            if bad.shape == (self.nv,) and not np.all(np.isfinite(bad)):
+                _raise_bad_torque(self.robot, self.t, bad)
+            u = self.drive.apply(u)
+        return u
+
+    def apply(self, tau: np.ndarray) -> None:
+        if self.k == self.n_steps:
+            return  # the last sample: nothing integrates past the duration
+        engine, t, dt = self.engine, self.t, self.dt
+        try:
+            engine.advance(tau, dt)  # checks the torque before it moves anything
+        except InputError:
+            bad = np.asarray(tau, dtype=float)
+            if bad.shape != (self.nv,) or np.all(np.isfinite(bad)):
+                raise  # a wrong shape: the controller's error, as the plant words it
+            _raise_bad_torque(self.robot, t, bad)
+        q, v = self.q, self.v = engine.read()
+        _check_divergence(self.robot, t + dt, q, v, self.max_velocity)
+        self.limits.check(t + dt, q)
+        self.bar.update(1)
+
+    def log(self, u: np.ndarray, tau: np.ndarray) -> None:
+        k, ref, controller = self.k, self.ref, self.controller
+        q = self.r_q[k]
+        if self.joint_space:
+            self.r_qd[k], self.r_vd[k] = ref[0], ref[1]
+            if self.vector_space:
+                np.subtract(q, ref[0], out=self.r_qe[k])
+            else:
+                self.r_qe[k] = pin.difference(self.robot.model, ref[0], q)
+        task = self.task
+        if task is not None:
+            self.r_x[k] = task.frame_position(q)
+            self.r_xe[k] = task.task_error_at(q, ref[0])
+        self.r_u[k], self.r_s[k] = tau, controller.s
+        self.r_eta[k], self.r_sigma[k] = controller.eta, controller.sigma
 
 
 def _joint_of_velocity_index(robot: Robot, index: int) -> str:
@@ -329,7 +401,7 @@ class _PositionLimits:
             warnings.warn(
                 f"joint {self._names[k]!r} left its position limits [{lo:.4g}, {hi:.4g}] at "
                 f"t = {t:.4f} s (q = {q[iq]:.4g}); warned once per joint",
-                stacklevel=3,
+                stacklevel=5,  # check, apply, ControlCycle.run, simulate, its caller
             )
 
 
