@@ -23,6 +23,7 @@ from smc_pin.hardware import (
     FrankaInterface,
     HardwareError,
     JointState,
+    PreflightError,
     RobotInterface,
     SafetyLayer,
     SafetyLimits,
@@ -30,10 +31,12 @@ from smc_pin.hardware import (
     StartedReference,
     time_warp,
 )
+from smc_pin.sensing import ActuatorModel, SensorModel
 from smc_pin.trajectories import SinusoidTrajectory
 from tests.conftest import cached_robot
 
 NV = 3
+QUIET = {"realtime_setup": False}  # no CPU pinning or SCHED_FIFO for the test process
 
 
 def limits(**kw: Any) -> SafetyLimits:
@@ -196,6 +199,15 @@ class SimulatedArm:
     def __exit__(self, *exc: object) -> None:
         self.stop()
 
+    def sensor_model(self) -> SensorModel:
+        return SensorModel()
+
+    def actuator_model(self) -> ActuatorModel:
+        return ActuatorModel.ideal()
+
+    def start_state(self) -> JointState:
+        return JointState(self.q.copy(), self.v.copy(), self.t, 1.0)
+
     def read(self) -> JointState:
         if self.tau is not None:
             g = pin.computeGeneralizedGravity(self.model, self.data, self.q).copy()
@@ -234,13 +246,15 @@ def test_loop_tracks_removes_gravity_ramps_and_stops(two_link: Any) -> None:
     robot, q0, controller, reference = two_link
     arm = SimulatedArm(robot, q0)
     assert isinstance(arm, RobotInterface)
-    run = ControlLoop(arm, controller, reference, 2.0, soft_start=0.5).run()
+    run = ControlLoop(arm, controller, reference, 2.0, soft_start=0.5, **QUIET).run()
     assert run.stop.kind == "completed" and run.stop.ramped
+    assert "at rest" in run.stop.reason
     assert arm.stops >= 1 and arm.entered == 1
     n_ramp = round(run.limits.ramp_time / 1e-3)
     assert np.count_nonzero(run.timing.phase == 1) == n_ramp
     res = run.result
-    assert len(res.t) == 2001 + n_ramp
+    # 2 s of motion (its last second the stop), 0.5 s of hold at rest, then the ramp
+    assert len(res.t) == 2500 + n_ramp
     np.testing.assert_allclose(np.diff(res.t), 1e-3, atol=1e-12)
     np.testing.assert_allclose(res.q_d[0], q0, atol=1e-12)  # no jump: starts where the arm is
     np.testing.assert_array_equal(res.v_d[0], 0.0)
@@ -259,7 +273,14 @@ def test_loop_tracks_removes_gravity_ramps_and_stops(two_link: Any) -> None:
 def test_loop_forced_violation_ramps_within_the_stated_time(two_link: Any) -> None:
     robot, q0, controller, reference = two_link
     arm = SimulatedArm(robot, q0)
-    run = ControlLoop(arm, controller, reference, 3.0, start_envelope=0.1).run()
+    with pytest.raises(PreflightError, match=r"joint 'joint1' \(index 0\) at t = 0\.55\d s"):
+        ControlLoop(arm, controller, reference, 3.0, start_envelope=0.1, **QUIET).run()
+    assert arm.sent == [] and arm.stops >= 1  # refused before any torque
+    arm = SimulatedArm(robot, q0)
+    loop = ControlLoop(
+        arm, controller, reference, 3.0, start_envelope=0.1, preflight=False, **QUIET
+    )
+    run = loop.run()
     assert run.stop.kind == "violation" and "position envelope" in run.stop.reason
     assert run.stop.ramped
     assert run.stop.t_stopped - run.stop.t_event == pytest.approx(run.limits.ramp_time - 1e-3)
@@ -281,7 +302,7 @@ def test_loop_controller_exception_and_interface_failure(two_link: Any) -> None:
 
     failing = Failing.auto(robot, 1e-3, q_ref=q0)
     arm = SimulatedArm(robot, q0)
-    run = ControlLoop(arm, failing, reference, 2.0).run()
+    run = ControlLoop(arm, failing, reference, 2.0, **QUIET).run()
     assert run.stop.kind == "exception" and "boom" in run.stop.reason and run.stop.ramped
     assert arm.stops >= 1
 
@@ -297,11 +318,11 @@ def test_loop_controller_exception_and_interface_failure(two_link: Any) -> None:
 
     late = FailsAfterWrite.auto(robot, 1e-3, q_ref=q0)
     arm = SimulatedArm(robot, q0)  # asserts read, write, read, write... throughout
-    run = ControlLoop(arm, late, reference, 2.0).run()
+    run = ControlLoop(arm, late, reference, 2.0, **QUIET).run()
     assert run.stop.kind == "exception" and "log failed" in run.stop.reason, run.stop
     assert run.stop.ramped and len(arm.sent) == arm.reads
     arm = SimulatedArm(robot, q0, fail_read_at=100)
-    run = ControlLoop(arm, controller, reference, 2.0).run()
+    run = ControlLoop(arm, controller, reference, 2.0, **QUIET).run()
     assert run.stop.kind == "interface" and not run.stop.ramped
     assert "connection lost" in run.stop.reason and arm.stops >= 1
 
@@ -310,7 +331,7 @@ def test_loop_sigint_ramps_down(two_link: Any) -> None:
     robot, q0, controller, reference = two_link
     arm = SimulatedArm(robot, q0, sigint_at=500)
     previous = signal.getsignal(signal.SIGINT)
-    run = ControlLoop(arm, controller, reference, 2.0).run()
+    run = ControlLoop(arm, controller, reference, 2.0, **QUIET).run()
     assert signal.getsignal(signal.SIGINT) is previous  # restored
     assert run.stop.kind == "sigint" and run.stop.ramped
     assert run.stop.t_event == pytest.approx(0.499, abs=2e-3)
@@ -363,7 +384,7 @@ def test_move_to_goes_from_the_measured_start_to_the_goal(two_link: Any) -> None
     robot, q0, controller, _ = two_link
     goal = q0 + np.array([0.3, -0.2])
     arm = SimulatedArm(robot, q0)
-    run = ControlLoop(arm, controller, MoveTo(goal, 1.0, model=robot.model), 1.5).run()
+    run = ControlLoop(arm, controller, MoveTo(goal, 1.0, model=robot.model), 1.5, **QUIET).run()
     assert run.stop.kind == "completed"
     res = run.result
     np.testing.assert_allclose(res.q_d[0], q0, atol=1e-12)  # the quintic starts at the arm

@@ -2,6 +2,11 @@
 
 pylibfranka is imported when the interface connects, not when this module is imported: it is
 the optional extra `smc-pin[franka]`.
+
+Errors are reported so that a person can act on them: libfranka's exception (a
+`ControlException` for a reflex or a communication error, a `NetworkException`, a
+`RealtimeException`), the robot's own error flags (`last_motion_errors`, `current_errors`) and
+the next step to take (`franka_advice`).
 """
 
 from __future__ import annotations
@@ -15,12 +20,76 @@ import numpy.typing as npt
 
 from smc_pin.errors import ConfigurationError
 from smc_pin.hardware.interface import HardwareError, JointState
+from smc_pin.sensing import ActuatorModel, SensorModel
 
-__all__ = ["FRANKA_DOF", "FrankaInterface"]
+__all__ = ["FRANKA_DOF", "FrankaInterface", "franka_advice"]
 
 FRANKA_DOF = 7
 
 _REALTIME = ("ignore", "enforce")
+
+_ADVICE = {
+    "realtime": (
+        "install a PREEMPT_RT kernel for a real arm, or use --realtime ignore for a simulator "
+        "(franky-sim)"
+    ),
+    "communication_constraints_violation": (
+        "the loop answered the robot too late: use a PREEMPT_RT kernel, a wired link straight "
+        "to the controller, no other load on the machine (docs/hardware.md, real-time); run "
+        "again with --recover"
+    ),
+    "controller_torque_discontinuity": (
+        "the command changed faster than the robot accepts (1000 N·m/s): keep --torque-rate "
+        "below it and check the gains (smc-pin run --dry-run); run again with --recover"
+    ),
+    "reflex": (
+        "a reflex stopped the arm (a collision, a limit or a torque threshold): clear the "
+        "workspace, check the plan with --dry-run, then run again with --recover"
+    ),
+    "limits": (
+        "the arm reached a joint or Cartesian limit: start from another pose or lower the "
+        "amplitude (--dry-run shows the plan); run again with --recover"
+    ),
+    "network": (
+        "the robot cannot be reached: check the address (the FCI address of the controller), "
+        "the cable, that FCI is enabled in Desk and the brakes are open"
+    ),
+    "other": "read the robot's error flags above in Desk; run again with --recover",
+}
+
+
+def franka_advice(message: str, flags: list[str]) -> str:
+    """The next step to take for a libfranka error `message` and the robot's error `flags`."""
+    text = message.lower()
+    if "realtime" in text:
+        return _ADVICE["realtime"]
+    for flag in ("communication_constraints_violation", "controller_torque_discontinuity"):
+        if flag in flags or flag in text:
+            return _ADVICE[flag]
+    if any("reflex" in f for f in flags) or "reflex" in text:
+        return _ADVICE["reflex"]
+    if any("limit" in f for f in flags):
+        return _ADVICE["limits"]
+    if "network" in text or "connect" in text or "udp" in text or "tcp" in text:
+        return _ADVICE["network"]
+    return _ADVICE["other"]
+
+
+def _error_flags(errors: Any) -> list[str]:
+    """The names of the flags set in a libfranka `Errors` object."""
+    names: list[str] = []
+    if errors is None:
+        return names
+    for name in dir(errors):
+        if name.startswith("_"):
+            continue
+        try:
+            value = getattr(errors, name)
+        except Exception:  # an accessor that fails: not a flag
+            continue
+        if isinstance(value, bool) and value:
+            names.append(name)
+    return names
 
 
 def _import_pylibfranka() -> Any:
@@ -45,6 +114,8 @@ class FrankaInterface:
             franky-sim).
         realtime: `"enforce"` (a real robot: needs a realtime kernel, libfranka refuses to run
             otherwise) or `"ignore"` (a simulator, or a test bench without one).
+        recover: run libfranka's `automatic_error_recovery()` after connecting, before the
+            start (clears a reflex left by an earlier run).
 
     Raises:
         ConfigurationError: on an empty address or an unknown realtime mode.
@@ -54,13 +125,15 @@ class FrankaInterface:
     compensates_gravity = True
     torque_rate_limit = 1000.0
 
-    def __init__(self, ip: str, realtime: str = "enforce") -> None:
+    def __init__(self, ip: str, realtime: str = "enforce", recover: bool = False) -> None:
         if not isinstance(ip, str) or not ip.strip():
             raise ConfigurationError(f"ip must be a non-empty host address, got {ip!r}")
         if realtime not in _REALTIME:
             raise ConfigurationError(f"realtime must be one of {_REALTIME}, got {realtime!r}")
         self.ip = ip.strip()
         self.realtime = realtime
+        self.recover = bool(recover)
+        self._lib: Any = None
         self._robot: Any = None
         self._control: Any = None
         self._torques: Any = None
@@ -68,16 +141,44 @@ class FrankaInterface:
     @property
     def connected(self) -> bool:
         """True between `__enter__` and `stop()`."""
-        return self._control is not None
+        return self._robot is not None
+
+    def sensor_model(self) -> SensorModel:
+        """Franka's measurement: `q` and `dq` as measured, the torque one period late."""
+        return SensorModel(velocity="measured", delay_periods=1)
+
+    def actuator_model(self) -> ActuatorModel:
+        """Franka's drives: 87/12 N·m, 1000 N·m/s (`ActuatorModel.franka()`)."""
+        return ActuatorModel.franka()
+
+    def _error(self, what: str, exc: BaseException) -> HardwareError:
+        """A `HardwareError` with libfranka's message, the robot's flags and the next step."""
+        flags: list[str] = []
+        robot = self._robot
+        if robot is not None:
+            try:
+                state = robot.read_once()
+                flags = sorted(
+                    set(_error_flags(state.last_motion_errors))
+                    | set(_error_flags(state.current_errors))
+                )
+            except Exception:  # the robot may be unreachable: report what we have
+                flags = []
+        kind = type(exc).__name__
+        shown = ", ".join(flags) if flags else "none reported"
+        return HardwareError(
+            f"{what} on {self.ip}: libfranka {kind}: {exc}. The robot's error flags: {shown}. "
+            f"Next step: {franka_advice(str(exc), flags)}"
+        )
 
     def __enter__(self) -> FrankaInterface:
-        """Connect and start torque control.
+        """Connect (and recover, if asked); torque control starts at the first `read()`.
 
         Raises:
-            HardwareError: pylibfranka is missing, or the robot refused the connection or the
-                control mode (the message carries libfranka's).
+            HardwareError: pylibfranka is missing, or the robot refused the connection (the
+                message carries libfranka's, the robot's error flags and what to do).
         """
-        lib = _import_pylibfranka()
+        lib = self._lib = _import_pylibfranka()
         config = (
             lib.RealtimeConfig.kEnforce
             if self.realtime == "enforce"
@@ -85,12 +186,37 @@ class FrankaInterface:
         )
         try:
             self._robot = lib.Robot(self.ip, config)
-            self._control = self._robot.start_torque_control()
         except Exception as exc:  # libfranka raises its own exception types
-            self._robot = self._control = None
-            raise HardwareError(f"cannot start torque control on {self.ip}: {exc}") from exc
+            self._robot = None
+            raise self._error("cannot connect", exc) from exc
+        if self.recover:
+            try:
+                self._robot.automatic_error_recovery()
+            except Exception as exc:
+                error = self._error("automatic error recovery failed", exc)
+                self._robot = None
+                raise error from exc
         self._torques = lib.Torques
         return self
+
+    def start_state(self) -> JointState:
+        """The state before torque control starts (libfranka `Robot.read_once`)."""
+        if self._robot is None:
+            raise HardwareError("FrankaInterface.start_state before connecting (use a with block)")
+        try:
+            return self._state(self._robot.read_once())
+        except Exception as exc:
+            raise self._error("cannot read the robot's state", exc) from exc
+
+    @staticmethod
+    def _state(state: Any) -> JointState:
+        rate = float(state.control_command_success_rate)
+        return JointState(
+            np.array(state.q, dtype=float),
+            np.array(state.dq, dtype=float),
+            float(state.time.to_sec()),
+            rate if math.isfinite(rate) else math.nan,
+        )
 
     def __exit__(
         self,
@@ -101,23 +227,31 @@ class FrankaInterface:
         self.stop()
 
     def read(self) -> JointState:
-        """Block until the next 1 kHz tick; the measured state (libfranka `readOnce`)."""
-        if self._control is None:
+        """Block until the next 1 kHz tick; the measured state (libfranka `readOnce`).
+
+        The first call starts torque control (`start_torque_control`).
+        """
+        if self._robot is None:
             raise HardwareError("FrankaInterface.read before connecting (use it in a with block)")
-        state, _ = self._control.readOnce()
-        rate = float(state.control_command_success_rate)
-        return JointState(
-            np.array(state.q, dtype=float),
-            np.array(state.dq, dtype=float),
-            float(state.time.to_sec()),
-            rate if math.isfinite(rate) else math.nan,
-        )
+        if self._control is None:
+            try:
+                self._control = self._robot.start_torque_control()
+            except Exception as exc:
+                raise self._error("cannot start torque control", exc) from exc
+        try:
+            state, _ = self._control.readOnce()
+        except Exception as exc:
+            raise self._error("the robot stopped the motion", exc) from exc
+        return self._state(state)
 
     def write(self, tau: npt.ArrayLike) -> None:
         """Send the torque `(7,)` [N·m], gravity excluded (libfranka `writeOnce`)."""
         if self._control is None:
-            raise HardwareError("FrankaInterface.write before connecting (use it in a with block)")
-        self._control.writeOnce(self._torques([float(x) for x in np.asarray(tau).reshape(-1)]))
+            raise HardwareError("FrankaInterface.write before read (use it in a with block)")
+        try:
+            self._control.writeOnce(self._torques([float(x) for x in np.asarray(tau).reshape(-1)]))
+        except Exception as exc:
+            raise self._error("the robot refused the command", exc) from exc
 
     def stop(self) -> None:
         """End the torque control (idempotent): libfranka `Robot.stop()`, then disconnect."""

@@ -2,7 +2,15 @@
 
 A robot interface gives the clock: `read()` blocks until the robot's next control tick and
 returns the measured state; `write(tau)` sends the torque to hold until the tick after. The
-loop calls them strictly in turn: read, write, read, write, ... and `stop()` once at the end.
+loop calls `start_state()` once after connecting (torque control has not started: the
+pre-flight runs then), then `read`, `write`, `read`, `write`, ... strictly in turn (the first
+`read` starts torque control), and `stop()` once at the end.
+
+Each interface declares what the controller must know about it: whether the robot adds
+gravity to the command itself (`compensates_gravity`), its torque-rate limit, what its
+measurements are (`sensor_model()`, a `smc_pin.sensing.SensorModel`: the controller built with
+`auto(sensor=...)` from it is the one the simulation validates), and what its drives do to a
+command (`actuator_model()`, a `smc_pin.sensing.ActuatorModel`).
 """
 
 from __future__ import annotations
@@ -15,6 +23,7 @@ import numpy as np
 import numpy.typing as npt
 
 from smc_pin.errors import SmcPinError
+from smc_pin.sensing import ActuatorModel, SensorModel
 
 __all__ = ["HardwareError", "JointState", "RobotInterface"]
 
@@ -53,15 +62,27 @@ class RobotInterface(Protocol):
         compensates_gravity: True when the robot adds `g(q)` to the commanded torque itself
             (Franka does), so the command must exclude it.
         torque_rate_limit: the largest torque rate the robot accepts [N·m/s] (Franka: 1000),
-            or `math.inf`.
+            or `math.inf`; the safety layer keeps `TORQUE_RATE_MARGIN` below it.
     """
 
     control_period: float
     compensates_gravity: bool
     torque_rate_limit: float
 
+    def start_state(self) -> JointState:
+        """The measured state before torque control starts (the arm held by the robot)."""
+        ...
+
     def read(self) -> JointState:
-        """Block until the next control tick; the measured state."""
+        """Block until the next control tick; the measured state (the first starts control)."""
+        ...
+
+    def sensor_model(self) -> SensorModel:
+        """What `read()` delivers and when a written torque lands, as a `SensorModel`."""
+        ...
+
+    def actuator_model(self) -> ActuatorModel:
+        """What the robot's drives do to a command (effort clip, rate limit), or ideal."""
         ...
 
     def write(self, tau: npt.ArrayLike) -> None:

@@ -1,20 +1,32 @@
 """`ControlLoop`: a controller driving a robot through a `RobotInterface`, safely.
 
-The robot gives the clock: every cycle is `read()` (blocks to the robot's tick), the
-controller's step, the safety layer, `write()`. There is no sleep anywhere. The loop
+The robot gives the clock: every cycle runs the stages of `smc_pin.simulation.loop` in their
+one order (sensor: `read()`, which blocks to the robot's tick; estimator; controller; safety;
+robot: `write()`; log). There is no sleep anywhere. The loop
 
-- moves the reference to start at the measured state with zero velocity (`StartedReference`);
-- takes the controller's model gravity `g(q)` out of the command when the robot compensates
-  gravity itself;
-- passes every command through the `SafetyLayer` and checks every measured state;
-- on completion, a safety violation, an exception in the controller or Ctrl-C (SIGINT) ramps
-  the torque over `ramp_time` to a damping-only hold, then calls `stop()`, and says why;
+- reads where the arm stands before torque control starts, moves the reference to start
+  there at rest, and checks the whole plan before anything is sent (`check_plan`): an
+  out-of-limits plan raises `PreflightError` and the robot never receives a torque;
+- ends every reference in a smooth stop (`stop_time`) and holds it: a run completes with the
+  arm at rest (every joint slower than `rest_speed`), then ramps to the damping-only hold and
+  stops;
+- passes every command through the `SafetyLayer`, whose limits apply to the torque the joint
+  receives (the gravity a robot adds itself accounted for), and checks every measured state;
+- tells the controller's estimator the torque actually applied (after the safety layer, gravity
+  included) and the robot's measured period: a missed tick steps the law by the period that
+  passed and the estimator through the tick it did not see;
+- on a safety violation, an exception in the controller or Ctrl-C (SIGINT) ramps the torque
+  over `ramp_time` to a damping-only hold, then calls `stop()`, and says why;
+- runs with the cyclic garbage collector frozen and off, and, when permitted, pinned to a CPU
+  under `SCHED_FIFO` (what it could and could not set is in the log's `info["realtime"]`);
 - logs every cycle in the simulator's `SimulationResult` format, plus its timing.
 """
 
 from __future__ import annotations
 
 import gc
+import math
+import os
 import signal
 import threading
 import time
@@ -30,17 +42,40 @@ from tqdm import tqdm
 
 from smc_pin._validation import check_dt
 from smc_pin.controllers import Controller, JointController, TaskController
+from smc_pin.controllers.estimator import StateEstimator
 from smc_pin.errors import ConfigurationError
 from smc_pin.hardware.interface import JointState, RobotInterface
-from smc_pin.hardware.reference import StartedReference, TabulatedReference
-from smc_pin.hardware.safety import SafetyLayer, SafetyLimits, SafetyViolationError
+from smc_pin.hardware.preflight import (
+    DEFAULT_MAX_ACCELERATION,
+    DEFAULT_PAYLOAD,
+    PlanCheck,
+    check_plan,
+)
+from smc_pin.hardware.reference import StartedReference, TabulatedReference, time_warp
+from smc_pin.hardware.safety import (
+    TORQUE_RATE_MARGIN,
+    SafetyLayer,
+    SafetyLimits,
+    SafetyViolationError,
+)
 from smc_pin.simulation import SimulationResult
+from smc_pin.simulation.loop import ControlCycle, CycleStages
 
-__all__ = ["STOP_KINDS", "ControlLoop", "LoopRun", "LoopTiming", "StopReport"]
+__all__ = [
+    "HISTOGRAM_EDGES_US",
+    "STOP_KINDS",
+    "ControlLoop",
+    "LoopRun",
+    "LoopTiming",
+    "StopReport",
+]
 
 Reference = Callable[[float], Sequence[Any]]
 
 STOP_KINDS = ("completed", "violation", "sigint", "exception", "interface")
+
+HISTOGRAM_EDGES_US = np.geomspace(1.0, 1e5, 101)
+"""Bin edges [µs] of the compute-time histogram in timing.npz (1 µs to 100 ms, log spaced)."""
 
 _TRACK, _RAMP = 0, 1
 
@@ -119,9 +154,17 @@ class LoopTiming:
             "control_command_success_rate_final": float(rates[-1]) if rates.size else None,
         }
 
+    def histogram(self) -> tuple[np.ndarray, np.ndarray]:
+        """Counts of the compute time per bin, and the bin edges [µs] (`HISTOGRAM_EDGES_US`)."""
+        counts, _ = np.histogram(1e6 * self.compute_s, bins=HISTOGRAM_EDGES_US)
+        over = int(np.count_nonzero(1e6 * self.compute_s > HISTOGRAM_EDGES_US[-1]))
+        counts[-1] += over  # the last bin holds everything slower
+        return counts, HISTOGRAM_EDGES_US.copy()
+
     def save(self, path: str | Path) -> Path:
-        """Write every array to an `.npz` file."""
+        """Write every array, and the compute-time histogram, to an `.npz` file."""
         out = Path(path)
+        counts, edges = self.histogram()
         np.savez(
             out,
             compute_s=self.compute_s,
@@ -130,7 +173,42 @@ class LoopTiming:
             tau_sent=self.tau_sent,
             phase=self.phase,
             period=np.array(self.period),
+            compute_hist_counts=counts,
+            compute_hist_edges_us=edges,
         )
+        return out
+
+    def plot(self, path: str | Path) -> Path:
+        """The per-cycle compute-time histogram and the robot's period, as a figure."""
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        out = Path(path)
+        counts, edges = self.histogram()
+        fig, (ax_h, ax_p) = plt.subplots(1, 2, figsize=(10, 3.6))
+        ax_h.stairs(np.maximum(counts, 0.5), edges, fill=True, alpha=0.7)
+        ax_h.set_xscale("log")
+        ax_h.set_yscale("log")
+        ax_h.axvline(1e6 * self.period, color="r", lw=0.8, ls="--", label="the period")
+        ax_h.set_xlabel("compute per cycle [µs] (read to write)")
+        ax_h.set_ylabel("cycles")
+        ax_h.legend(fontsize=8)
+        ticks = np.rint(self.robot_dt[1:] / self.period) if len(self.robot_dt) > 1 else []
+        ax_p.plot(np.asarray(ticks), ".", ms=2)
+        ax_p.set_xlabel("cycle")
+        ax_p.set_ylabel("robot period / control period")
+        summary = self.summary()
+        fig.suptitle(
+            f"p50 {summary['compute_us_p50']} µs, p99 {summary['compute_us_p99']} µs, max "
+            f"{summary['compute_us_max']} µs; overruns {summary['deadline_overruns']}, missed "
+            f"ticks {summary['missed_ticks']}",
+            fontsize=9,
+        )
+        fig.tight_layout()
+        fig.savefig(out, dpi=110)
+        plt.close(fig)
         return out
 
 
@@ -148,6 +226,8 @@ class LoopRun:
         clipped_steps: commands in which the safety layer clipped a joint.
         rate_limited_steps: commands in which the rate limit slowed a joint.
         limits: the safety limits that were applied.
+        plan: the pre-flight's checked plan (None for a task-space reference, which the
+            pre-flight does not cover).
     """
 
     result: SimulationResult
@@ -157,6 +237,7 @@ class LoopRun:
     clipped_steps: int
     rate_limited_steps: int
     limits: SafetyLimits = field(repr=False)
+    plan: PlanCheck | None = field(default=None, repr=False)
 
     def tracking_result(self) -> SimulationResult:
         """The tracking cycles only (the ramp-down cut off), for the simulator's metrics."""
@@ -211,22 +292,98 @@ class _SigintFlag:
             signal.signal(signal.SIGINT, self._previous)
 
 
-class _NoGc:
-    """No cyclic garbage collection inside the loop (its pauses reach milliseconds).
+class _Realtime:
+    """Real-time hygiene for the loop's duration, undone after.
 
-    Arrays are freed by reference counting all the same; the collector runs once before and
-    is restored after.
+    The cyclic garbage collector is run once, its survivors frozen (`gc.freeze`) and the
+    collector disabled: its pauses reach milliseconds, and arrays are freed by reference
+    counting all the same. When `enabled`, the thread is pinned to one CPU
+    (`os.sched_setaffinity`) and put under `SCHED_FIFO` at `priority`; what could not be set is
+    said in `notes` (an ordinary user may not raise the policy: `ulimit -r`, or CAP_SYS_NICE).
     """
 
-    def __enter__(self) -> _NoGc:
+    def __init__(self, enabled: bool, cpu: int | None, priority: int) -> None:
+        self.enabled, self.cpu, self.priority = enabled, cpu, priority
+        self.notes: dict[str, str] = {}
+        self._affinity: set[int] | None = None
+        self._policy: tuple[int, Any] | None = None
+
+    def __enter__(self) -> _Realtime:
         self._was_enabled = gc.isenabled()
         gc.collect()
+        gc.freeze()
         gc.disable()
+        self.notes["gc"] = "frozen and disabled"
+        if not self.enabled:
+            self.notes["cpu"] = self.notes["scheduler"] = "not requested"
+            return self
+        try:
+            allowed = os.sched_getaffinity(0)
+            cpu = max(allowed) if self.cpu is None else int(self.cpu)
+            os.sched_setaffinity(0, {cpu})
+            self._affinity = allowed
+            self.notes["cpu"] = f"pinned to CPU {cpu}"
+        except (AttributeError, OSError, ValueError) as exc:
+            self.notes["cpu"] = f"not pinned ({type(exc).__name__}: {exc})"
+        try:
+            previous = (os.sched_getscheduler(0), os.sched_getparam(0))
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.priority))
+            self._policy = previous
+            self.notes["scheduler"] = f"SCHED_FIFO priority {self.priority}"
+        except (AttributeError, OSError) as exc:
+            self.notes["scheduler"] = (
+                f"SCHED_OTHER: SCHED_FIFO not permitted ({type(exc).__name__}: {exc}); allow "
+                "it with `ulimit -r` / CAP_SYS_NICE for a real arm"
+            )
         return self
 
     def __exit__(self, *exc: object) -> None:
+        if self._policy is not None:
+            with _suppressed():
+                os.sched_setscheduler(0, self._policy[0], self._policy[1])
+        if self._affinity is not None:
+            with _suppressed():
+                os.sched_setaffinity(0, self._affinity)
+        gc.unfreeze()
         if self._was_enabled:
             gc.enable()
+
+
+class _suppressed:  # noqa: N801 - a tiny contextlib.suppress(OSError) without the import cost
+    def __enter__(self) -> None:
+        return None
+
+    def __exit__(self, exc_type: type[BaseException] | None, *rest: object) -> bool:
+        return exc_type is not None and issubclass(exc_type, OSError)
+
+
+class _AppliedTorque(StateEstimator):
+    """The controller's own estimator, told by the loop instead of by the controller.
+
+    The controller calls `update` and `commanded` as it always does; `commanded` is dropped
+    here, and the loop calls `told(tau)` with the torque the joint actually receives (after
+    the safety layer, the robot's gravity added back), once per robot tick.
+    """
+
+    def __init__(self, inner: StateEstimator) -> None:
+        self.inner = inner
+        self.nq, self.nv = inner.nq, inner.nv
+
+    @property
+    def lead(self) -> float:
+        return self.inner.lead
+
+    def reset(self) -> None:
+        self.inner.reset()
+
+    def update(self, q: Any, v: Any) -> tuple[np.ndarray, np.ndarray]:
+        return self.inner.update(q, v)
+
+    def commanded(self, u: Any) -> None:
+        """Dropped: the loop tells the applied torque (`told`)."""
+
+    def told(self, tau: np.ndarray) -> None:
+        self.inner.commanded(tau)
 
 
 class ControlLoop:
@@ -240,18 +397,36 @@ class ControlLoop:
         reference: the trajectory; it is moved to start at the measured state
             (`StartedReference`), or, if it has a `started_at(q0)` method (`MoveTo`), replaced
             by what that returns for the measured configuration.
-        duration: tracking time [s]; the ramp-down follows.
+        duration: the motion's time [s], its stop segment included; the hold follows, then
+            the ramp-down.
         safety: the limits; default `SafetyLimits.for_robot(controller.robot)` with the
-            interface's torque rate limit.
+            interface's torque rate limit less `TORQUE_RATE_MARGIN`.
         soft_start: the reference's soft start [s] (zero velocity at the start).
+        stop_time: the smooth stop at the end of the motion [s] (the reference comes to rest
+            at `duration`, zero velocity and acceleration); 0: none (a `MoveTo` ends at rest by
+            itself and gets none).
+        hold_time: after the motion, the controller holds the rested reference this long [s]
+            before the run completes.
+        rest_speed: the run completes once every joint is slower than this [rad/s] after the
+            hold (the hold goes on, at most `rest_timeout` [s] more, until it is).
+        rest_timeout: see `rest_speed` [s].
         start_envelope: if given, the position envelope is also cut to the measured start
             `± start_envelope` [rad] (`SafetyLimits.with_envelope_around`).
+        preflight: check the whole plan before the first torque (`check_plan`; joint-space
+            references).
+        max_acceleration: the pre-flight's acceleration bound, scalar or `(nv,)` [rad/s²].
+        payload: the pre-flight's payload margin [kg].
+        realtime_setup: pin the loop to a CPU and ask for `SCHED_FIFO` (the gc is frozen
+            always); what was and was not possible is in `info["realtime"]`.
+        cpu: the CPU to pin to (default: the highest allowed).
+        fifo_priority: the `SCHED_FIFO` priority (1–99).
         handle_sigint: turn Ctrl-C into a clean ramp-down (main thread only).
         progress: show a progress bar (updated every 250 cycles).
         info: free-form description stored in the log.
 
     Raises:
-        ConfigurationError: a non-positive duration, or safety limits of another size.
+        ConfigurationError: a non-positive duration, a stop that overlaps the soft start,
+            safety limits of another size, or a safety torque rate too close to the robot's.
     """
 
     def __init__(
@@ -263,7 +438,17 @@ class ControlLoop:
         *,
         safety: SafetyLimits | None = None,
         soft_start: float = 1.0,
+        stop_time: float = 1.0,
+        hold_time: float = 0.5,
+        rest_speed: float = 0.02,
+        rest_timeout: float = 2.0,
         start_envelope: float | None = None,
+        preflight: bool = True,
+        max_acceleration: float | Any = DEFAULT_MAX_ACCELERATION,
+        payload: float = DEFAULT_PAYLOAD,
+        realtime_setup: bool = True,
+        cpu: int | None = None,
+        fifo_priority: int = 80,
         handle_sigint: bool = True,
         progress: bool = False,
         info: dict[str, Any] | None = None,
@@ -273,25 +458,42 @@ class ControlLoop:
         self.reference = reference
         self.duration = check_dt(duration, "duration")
         self.period = check_dt(interface.control_period, "control_period")
+        robot_rate = float(interface.torque_rate_limit)
         if safety is None:
-            safety = SafetyLimits.for_robot(
-                controller.robot, torque_rate=interface.torque_rate_limit
-            )
+            rate = robot_rate - TORQUE_RATE_MARGIN if math.isfinite(robot_rate) else 1e3
+            safety = SafetyLimits.for_robot(controller.robot, torque_rate=rate)
         if safety.nv != controller.nv or safety.q_lower.shape[0] != controller.nq:
             raise ConfigurationError(
                 f"safety limits for nv={safety.nv}, nq={safety.q_lower.shape[0]}; the controller "
                 f"has nv={controller.nv}, nq={controller.nq}"
             )
-        if safety.torque_rate > interface.torque_rate_limit:
+        if safety.torque_rate > robot_rate - TORQUE_RATE_MARGIN:
             raise ConfigurationError(
-                f"safety torque_rate {safety.torque_rate} N·m/s exceeds the robot's limit "
-                f"{interface.torque_rate_limit}"
+                f"safety torque_rate {safety.torque_rate} N·m/s must stay at least "
+                f"{TORQUE_RATE_MARGIN} below the robot's limit {robot_rate} N·m/s"
             )
         self.safety = safety
         self.soft_start = float(soft_start)
+        for name, value in (("stop_time", stop_time), ("hold_time", hold_time)):
+            if not (math.isfinite(value) and value >= 0):
+                raise ConfigurationError(f"{name} must be finite and >= 0 [s], got {value}")
+        if not rest_speed > 0 or not (math.isfinite(rest_timeout) and rest_timeout >= 0):
+            raise ConfigurationError(
+                f"rest_speed must be > 0 and rest_timeout >= 0, got {rest_speed}, {rest_timeout}"
+            )
+        self.stop_time, self.hold_time = float(stop_time), float(hold_time)
+        self.rest_speed, self.rest_timeout = float(rest_speed), float(rest_timeout)
+        # a MoveTo ends at rest by itself: no stop segment
+        stops = self.stop_time > 0 and not hasattr(reference, "started_at")
+        self._end = self.duration if stops else None
+        time_warp(0.0, self.soft_start, self._end, self.stop_time)  # validates the stop
         if start_envelope is not None and not start_envelope > 0:
             raise ConfigurationError(f"start_envelope must be > 0 [rad], got {start_envelope}")
         self.start_envelope = start_envelope
+        self.preflight = bool(preflight)
+        self.max_acceleration = max_acceleration
+        self.payload = float(payload)
+        self.realtime_setup, self.cpu, self.fifo_priority = realtime_setup, cpu, fifo_priority
         self.handle_sigint = handle_sigint
         self.progress = progress
         self.info = dict(info or {})
@@ -301,192 +503,174 @@ class ControlLoop:
     def _gravity(self, q: np.ndarray) -> np.ndarray:
         return np.asarray(pin.computeGeneralizedGravity(self._model, self._data, q))
 
-    def run(self) -> LoopRun:
-        """Connect, track for `duration`, ramp down, stop; the log and why it ended.
+    def _started(self, q0: np.ndarray, table: TabulatedReference | None) -> Reference:
+        """The reference moved to the measured `q0`, at rest at both ends."""
+        ctrl = self.controller
+        started_at = getattr(self.reference, "started_at", None)
+        if callable(started_at):
+            started: Reference = started_at(q0.copy())
+            return started
+        if table is not None:
+            table.shift[:] = q0 - np.asarray(self.reference(0.0)[0], dtype=float)
+            return table
+        start: Any = q0.copy()
+        if isinstance(ctrl, TaskController):
+            from smc_pin.trajectories import frame_pose
+
+            start = frame_pose(ctrl.robot, q0, ctrl.frame)
+        return StartedReference(
+            self.reference, start, self.soft_start, model=self._model, end=self._end,
+            end_blend=self.stop_time,
+        )  # fmt: skip
+
+    def plan(self, q0: Any, *, check: bool = True) -> PlanCheck | None:
+        """The pre-flight of the run from the configuration `q0` `(nq,)`, without a robot.
+
+        `smc-pin run --dry-run` calls it with the measured start. None for a task-space
+        controller (the pre-flight covers joint references).
 
         Raises:
+            PreflightError: with `check`, the first breach of a limit.
+        """
+        q_start = np.asarray(q0, dtype=float).reshape(-1)
+        if not isinstance(self.controller, JointController):
+            return None
+        n = round((self.duration + self.hold_time) / self.period) + 1
+        table = self._tabulate(n) if self.controller.robot.vector_space else None
+        return self._check(self._started(q_start, table), n, q_start, check)
+
+    def _check(self, ref_fn: Reference, n: int, q0: np.ndarray, check: bool) -> PlanCheck:
+        robot, dt = self.controller.robot, self.period
+        t = np.arange(n) * dt
+        if isinstance(ref_fn, TabulatedReference) and ref_fn.q.shape[0] >= n:
+            q = ref_fn.q[:n] + ref_fn.shift
+            v, a = ref_fn.v[:n], ref_fn.a[:n]
+        else:
+            rows = [ref_fn(float(x)) for x in t]
+            q = np.array([r[0] for r in rows], dtype=float)
+            v = np.array([r[1] for r in rows], dtype=float)
+            a = np.array([r[2] for r in rows], dtype=float)
+        limits = self.safety
+        if self.start_envelope is not None:
+            limits = limits.with_envelope_around(q0, self.start_envelope)
+        return check_plan(
+            robot, t, q, v, a, limits,
+            compensates_gravity=bool(self.interface.compensates_gravity),
+            max_acceleration=self.max_acceleration, payload=self.payload, check=check,
+        )  # fmt: skip
+
+    def run(self) -> LoopRun:
+        """Connect, check the plan, track for `duration`, hold at rest, ramp down, stop.
+
+        Raises:
+            PreflightError: the plan breaks a limit (nothing was sent; the robot is stopped).
             ConfigurationError: the robot's state does not match the controller's size (the
                 robot is stopped first).
             HardwareError: the robot could not be reached (from the interface).
         """
         ctrl, iface, dt = self.controller, self.interface, self.period
-        nq, nv, m = ctrl.nq, ctrl.nv, ctrl.eta.shape[0]
+        nq, nv = ctrl.nq, ctrl.nv
         joint = isinstance(ctrl, JointController)
-        task = ctrl if isinstance(ctrl, TaskController) else None
-        k_task = task.task_dim if task is not None else 0
         n_ramp = max(1, round(self.safety.ramp_time / dt))
-        cap = round(self.duration / dt) + 1 + n_ramp
-        t_rec = np.zeros(cap)
-        q_rec, v_rec = np.zeros((cap, nq)), np.zeros((cap, nv))
-        qd_rec, vd_rec = np.full((cap, nq), np.nan), np.full((cap, nv), np.nan)
-        qe_rec, u_rec, s_rec = np.full((cap, nv), np.nan), np.zeros((cap, nv)), np.zeros((cap, nv))
-        eta_rec, sig_rec = np.zeros((cap, m)), np.zeros((cap, 2))
-        x_rec = np.zeros((cap, 3 if task is not None else 0))
-        xe_rec = np.zeros((cap, k_task))
-        comp_rec, rdt_rec = np.zeros(cap), np.zeros(cap)
-        sr_rec, sent_rec = np.full(cap, np.nan), np.zeros((cap, nv))
-        phase_rec = np.zeros(cap, dtype=np.int8)
-        limits = self.safety
-        layer = SafetyLayer(limits, dt)
-        compensate = bool(iface.compensates_gravity)
-        damping = self.safety.hold_damping
-        vector_space = ctrl.robot.vector_space
-        model = self._model
-        k = 0
-        kind, reason, t_event, ramped = "completed", "the duration ran out", 0.0, False
-
-        def record(
-            state: JointState,
-            t: float,
-            prev_t: float,
-            ref: Sequence[Any] | None,
-            u: np.ndarray,
-            sent: np.ndarray,
-            compute: float,
-            phase: int,
-        ) -> None:
-            nonlocal k
-            t_rec[k], q_rec[k], v_rec[k] = t, state.q, state.v
-            if joint and ref is not None:
-                qd_rec[k], vd_rec[k] = ref[0], ref[1]
-                qe_rec[k] = (
-                    state.q - ref[0] if vector_space else pin.difference(model, ref[0], state.q)
-                )
-            if task is not None:
-                x_rec[k] = task.frame_position(state.q)
-                if ref is not None:
-                    xe_rec[k] = task.task_error_at(state.q, ref[0])
-            u_rec[k], sent_rec[k], s_rec[k] = u, sent, ctrl.s
-            eta_rec[k], sig_rec[k] = ctrl.eta, ctrl.sigma
-            comp_rec[k], rdt_rec[k] = compute, (t - prev_t) if k else 0.0
-            sr_rec[k], phase_rec[k] = state.success_rate, phase
-            k += 1
-
+        n_track = round((self.duration + self.hold_time + self.rest_timeout) / dt) + 1
+        n_plan = round((self.duration + self.hold_time) / dt) + 1
+        log = _Log(n_track + n_ramp, ctrl)
         self._warm_up()
-        table = self._tabulate(cap) if joint and vector_space else None
-        with _SigintFlag(self.handle_sigint) as sigint, _NoGc(), iface:
-            state = iface.read()
-            if state.q.shape != (nq,) or state.v.shape != (nv,):
-                raise ConfigurationError(
-                    f"the robot reports q {state.q.shape}, v {state.v.shape}; the controller "
-                    f"expects ({nq},), ({nv},)"
-                )
-            t0 = state.t
-            if self.start_envelope is not None:
-                limits = limits.with_envelope_around(state.q, self.start_envelope)
-                layer = SafetyLayer(limits, dt)
-            start: Any = state.q.copy()
-            if task is not None:
-                from smc_pin.trajectories import frame_pose
-
-                start = frame_pose(ctrl.robot, state.q, task.frame)
-            started_at = getattr(self.reference, "started_at", None)
-            ref_fn: Reference
-            if callable(started_at):
-                ref_fn = started_at(state.q.copy())
-            elif table is not None:
-                table.shift[:] = state.q - np.asarray(self.reference(0.0)[0], dtype=float)
-                ref_fn = table
-            else:
-                ref_fn = StartedReference(self.reference, start, self.soft_start, model=model)
-            ctrl.reset()
-            n_track = cap - n_ramp
-            bar = tqdm(total=n_track, desc="running", unit="cycle", disable=not self.progress)
-            prev_t, t, ref = 0.0, 0.0, None
-            io = False
-            pending = True  # the state in hand has not been answered by a write yet
-            t_end = self.duration + 0.5 * dt
-            try:
-                while True:
-                    tick = time.perf_counter()
-                    t = state.t - t0
-                    if sigint.raised:
-                        kind, reason = "sigint", "Ctrl-C (SIGINT)"
-                        break
-                    if k >= n_track or t > t_end:
-                        break
-                    layer.check_state(state.q, state.v)
-                    ref = ref_fn(t)
-                    u = ctrl.step(state.q, state.v, ref[0], ref[1], ref[2], dt)
-                    tau = u - self._gravity(state.q) if compensate else u
-                    sent = layer.command(tau)
-                    compute = time.perf_counter() - tick
-                    io = True
-                    iface.write(sent)
-                    io = pending = False
-                    record(state, t, prev_t, ref, u, sent, compute, _TRACK)
-                    if k % 250 == 0:
-                        bar.update(250)
-                    prev_t = t
-                    io = True
-                    state = iface.read()
-                    io, pending = False, True
-            except SafetyViolationError as exc:
-                kind, reason = "violation", str(exc)
-            except KeyboardInterrupt:
-                kind, reason = "sigint", "Ctrl-C (KeyboardInterrupt)"
-            except Exception as exc:
-                kind = "interface" if io else "exception"
-                reason = f"{type(exc).__name__}: {exc}"
-            finally:
-                bar.close()
-            t_event = t
-            t_track_end = float(t_rec[k - 1]) if k else 0.0
-            if kind != "interface":
-                ramped, reason = self._ramp(
-                    iface,
-                    layer,
-                    state,
-                    pending,
-                    t0,
-                    prev_t,
-                    ref_fn,
-                    n_ramp,
-                    damping,
-                    compensate,
-                    record,
-                    reason,
-                )
-            try:
-                iface.stop()
-            except Exception as exc:  # report it with the run rather than lose the log
-                reason = f"{reason}; stop() failed: {type(exc).__name__}: {exc}"
+        table = self._tabulate(n_track) if joint and ctrl.robot.vector_space else None
+        estimator = getattr(ctrl, "estimator", None)
+        applied = _AppliedTorque(estimator) if isinstance(estimator, StateEstimator) else None
+        realtime = _Realtime(self.realtime_setup, self.cpu, self.fifo_priority)
+        plan: PlanCheck | None = None
+        limits = self.safety
+        stages: _RobotStages | None = None
+        kind, reason, t_event, ramped = "completed", "the duration ran out", 0.0, False
+        try:
+            if applied is not None:
+                ctrl.estimator = applied  # type: ignore[union-attr]
+            with _SigintFlag(self.handle_sigint) as sigint, iface:
+                start_state = getattr(iface, "start_state", None)
+                first = start_state() if callable(start_state) else iface.read()
+                if first.q.shape != (nq,) or first.v.shape != (nv,):
+                    raise ConfigurationError(
+                        f"the robot reports q {first.q.shape}, v {first.v.shape}; the "
+                        f"controller expects ({nq},), ({nv},)"
+                    )
+                if self.start_envelope is not None:
+                    limits = limits.with_envelope_around(first.q, self.start_envelope)
+                if self.preflight and joint:
+                    plan = self._check(self._started(first.q, table), n_plan, first.q, True)
+                ctrl.reset()
+                with realtime:
+                    state = iface.read() if callable(start_state) else first
+                    ref_fn = self._started(state.q, table)
+                    stages = _RobotStages(
+                        self, iface, ctrl, ref_fn, SafetyLayer(limits, dt), log, state,
+                        n_track, n_ramp, applied, sigint,
+                    )  # fmt: skip
+                    bar = tqdm(
+                        total=n_plan, desc="running", unit="cycle", disable=not self.progress
+                    )
+                    stages.bar = bar
+                    try:
+                        ControlCycle(stages).run()
+                        kind, reason = stages.end_kind, stages.end_reason
+                    except SafetyViolationError as exc:
+                        kind, reason = "violation", str(exc)
+                    except KeyboardInterrupt:
+                        kind, reason = "sigint", "Ctrl-C (KeyboardInterrupt)"
+                    except Exception as exc:
+                        kind = "interface" if stages.io else "exception"
+                        reason = f"{type(exc).__name__}: {exc}"
+                    finally:
+                        bar.close()
+                    t_event = stages.t
+                    if kind != "interface":
+                        stages.begin_ramp()
+                        try:
+                            ControlCycle(stages).run()
+                            ramped = True
+                        except Exception as exc:
+                            reason = f"{reason}; the ramp-down failed: {type(exc).__name__}: {exc}"
+                try:
+                    iface.stop()
+                except Exception as exc:  # report it with the run rather than lose the log
+                    reason = f"{reason}; stop() failed: {type(exc).__name__}: {exc}"
+        finally:
+            if applied is not None:
+                ctrl.estimator = estimator  # type: ignore[union-attr]
+        k = log.k
         stop = StopReport(
-            kind,
-            reason,
-            float(t_event),
-            ramped,
-            limits.ramp_time,
-            float(t_rec[k - 1]) if k else 0.0,
-        )
-        sl = slice(0, k)
-        info = dict(self.info, interface=type(iface).__name__, stop=kind, stop_reason=reason)
-        result = SimulationResult(
-            t=t_rec[sl], q=q_rec[sl], v=v_rec[sl], q_d=qd_rec[sl], v_d=vd_rec[sl],
-            q_error=qe_rec[sl], u=u_rec[sl], s=s_rec[sl], eta=eta_rec[sl], sigma=sig_rec[sl],
-            control_dt=dt, plant_dt=dt, x=x_rec[sl], x_error=xe_rec[sl], info=info,
+            kind, reason, float(t_event), ramped, limits.ramp_time,
+            float(log.t[k - 1]) if k else 0.0,
         )  # fmt: skip
-        timing = LoopTiming(comp_rec[sl], rdt_rec[sl], sr_rec[sl], sent_rec[sl], phase_rec[sl], dt)
+        info = dict(
+            self.info, interface=type(iface).__name__, stop=kind, stop_reason=reason,
+            realtime=dict(realtime.notes),
+        )  # fmt: skip
+        layer = stages.layer if stages is not None else SafetyLayer(limits, dt)
         return LoopRun(
-            result,
-            timing,
+            log.result(dt, info),
+            log.timing(dt),
             stop,
-            t_track_end,
+            log.t_track_end(),
             layer.clipped_steps,
             layer.rate_limited_steps,
             limits,
+            plan,
         )
 
     _MAX_TABLE = 600_000  # ten minutes at 1 kHz: 100 MB for seven joints
 
     def _tabulate(self, samples: int) -> TabulatedReference | None:
-        """The soft-started joint reference at every tick, computed before connecting."""
+        """The soft-started, stopped joint reference at every tick, computed before connecting."""
         if samples > self._MAX_TABLE or hasattr(self.reference, "started_at"):
             return None
         origin = np.asarray(self.reference(0.0)[0], dtype=float)
         if origin.shape != (self.controller.nq,):
             return None
-        warped = StartedReference(self.reference, origin, self.soft_start)
+        warped = StartedReference(
+            self.reference, origin, self.soft_start, end=self._end, end_blend=self.stop_time
+        )
         return TabulatedReference(warped, self.period, samples)
 
     def _warm_up(self) -> None:
@@ -509,7 +693,7 @@ class ControlLoop:
             ) from exc
         finally:
             ctrl.reset()
-        self._gravity(q)
+        g = self._gravity(q)
         start: Any = q
         if isinstance(ctrl, TaskController):
             from smc_pin.trajectories import frame_pose
@@ -522,53 +706,231 @@ class ControlLoop:
         except SafetyViolationError:
             pass  # the home may lie outside a tight envelope: only the kernels matter here
         zero = np.zeros(ctrl.nv)
-        layer.command(zero)
-        layer.ramp(zero, zero, 0.5)
+        layer.command(zero, g)
+        layer.ramp(zero, zero, 0.5, g)
 
-    def _ramp(
+
+class _Log:
+    """The run's preallocated records, one row per robot tick."""
+
+    def __init__(self, cap: int, ctrl: Controller) -> None:
+        nq, nv, m = ctrl.nq, ctrl.nv, ctrl.eta.shape[0]
+        task = ctrl if isinstance(ctrl, TaskController) else None
+        self.k = 0
+        self.t = np.zeros(cap)
+        self.q, self.v = np.zeros((cap, nq)), np.zeros((cap, nv))
+        self.q_d, self.v_d = np.full((cap, nq), np.nan), np.full((cap, nv), np.nan)
+        self.q_error, self.u = np.full((cap, nv), np.nan), np.zeros((cap, nv))
+        self.s, self.eta, self.sigma = np.zeros((cap, nv)), np.zeros((cap, m)), np.zeros((cap, 2))
+        self.x = np.zeros((cap, 3 if task is not None else 0))
+        self.x_error = np.zeros((cap, task.task_dim if task is not None else 0))
+        self.compute, self.robot_dt = np.zeros(cap), np.zeros(cap)
+        self.success, self.sent = np.full(cap, np.nan), np.zeros((cap, nv))
+        self.phase = np.zeros(cap, dtype=np.int8)
+
+    def t_track_end(self) -> float:
+        track = np.flatnonzero(self.phase[: self.k] == _TRACK)
+        return float(self.t[track[-1]]) if track.size else 0.0
+
+    def result(self, dt: float, info: dict[str, Any]) -> SimulationResult:
+        sl = slice(0, self.k)
+        return SimulationResult(
+            t=self.t[sl], q=self.q[sl], v=self.v[sl], q_d=self.q_d[sl], v_d=self.v_d[sl],
+            q_error=self.q_error[sl], u=self.u[sl], s=self.s[sl], eta=self.eta[sl],
+            sigma=self.sigma[sl], control_dt=dt, plant_dt=dt, x=self.x[sl],
+            x_error=self.x_error[sl], info=info,
+        )  # fmt: skip
+
+    def timing(self, dt: float) -> LoopTiming:
+        sl = slice(0, self.k)
+        return LoopTiming(
+            self.compute[sl], self.robot_dt[sl], self.success[sl], self.sent[sl],
+            self.phase[sl], dt,
+        )  # fmt: skip
+
+
+class _RobotStages(CycleStages):
+    """`ControlLoop`'s stages (`smc_pin.simulation.loop`), paced by the robot's clock.
+
+    sensor: the robot's next state (`read()` blocks to its tick; the first is in hand), the
+    end of the phase, the state checked by the safety layer, a missed tick passed through the
+    estimator; controller: the law on the reference, stepped by the measured period (the ramp:
+    the mix of the last torque and the damping-only hold); safety: the `SafetyLayer`, the
+    estimator told the joint torque; robot: `write()`; log: the row.
+    """
+
+    def __init__(
         self,
+        loop: ControlLoop,
         iface: RobotInterface,
-        layer: SafetyLayer,
-        state: JointState,
-        pending: bool,
-        t0: float,
-        prev_t: float,
+        ctrl: Controller,
         ref_fn: Reference,
+        layer: SafetyLayer,
+        log: _Log,
+        state: JointState,
+        n_track: int,
         n_ramp: int,
-        damping: np.ndarray,
-        compensate: bool,
-        record: Callable[..., None],
-        reason: str,
-    ) -> tuple[bool, str]:
-        """Ramp from the last sent torque to the damping-only hold over `n_ramp` ticks.
+        applied: _AppliedTorque | None,
+        sigint: _SigintFlag,
+    ) -> None:
+        self.iface, self.ctrl, self.ref_fn, self.layer, self.rec = iface, ctrl, ref_fn, layer, log
+        self.dt = loop.period
+        self.state, self.t0 = state, state.t
+        self.n_track, self.n_ramp = n_track, n_ramp
+        self.applied, self.sigint = applied, sigint
+        self.compensate = bool(iface.compensates_gravity)
+        self.damping = loop.safety.hold_damping
+        self.model = loop._model
+        self.gravity_of = loop._gravity
+        self.joint = isinstance(ctrl, JointController)
+        self.task = ctrl if isinstance(ctrl, TaskController) else None
+        self.vector_space = ctrl.robot.vector_space
+        self.t_hold_end = loop.duration + loop.hold_time - 0.5 * self.dt
+        self.t_rest_end = self.t_hold_end + loop.rest_timeout
+        self.rest_speed = loop.rest_speed
+        self.bar: Any = None
+        self.phase = _TRACK
+        self.pending = True  # the state in hand has not been answered by a write yet
+        self.fresh = True  # the state in hand is this cycle's (the first one)
+        self.io = False
+        self.t = self.prev_t = 0.0
+        self.h = self.dt
+        self.ref: Sequence[Any] | None = None
+        self.g = np.zeros(ctrl.nv)
+        self.tick = 0.0
+        self.j = 0
+        self.ramp_start = np.zeros(ctrl.nv)
+        self.prev_q, self.prev_v = state.q.copy(), state.v.copy()
+        self.last_told = np.zeros(ctrl.nv)
+        self.end_kind, self.end_reason = "completed", "the duration ran out"
 
-        If the state in hand has been read but not answered (`pending`), the first ramp command
-        answers it; else a fresh state is read first. Returns whether the ramp ran to its end,
-        and the reason (extended on a failure).
-        """
-        start = layer.last
-        try:
-            if not pending:
-                state = iface.read()
-            for j in range(n_ramp):
-                tick = time.perf_counter()
-                t = state.t - t0
-                hold = -damping * state.v
-                g = self._gravity(state.q) if np.all(np.isfinite(state.q)) else None
-                if not compensate and g is not None:
-                    hold = hold + g
-                sent = layer.ramp(start, hold, 1.0 - (j + 1) / n_ramp)
-                compute = time.perf_counter() - tick
-                iface.write(sent)
-                try:
-                    ref = ref_fn(t)
-                except Exception:
-                    ref = None
-                u = sent + g if (compensate and g is not None) else sent
-                record(state, t, prev_t, ref, u, sent, compute, _RAMP)
-                prev_t = t
-                if j + 1 < n_ramp:
-                    state = iface.read()
-        except Exception as exc:
-            return False, f"{reason}; the ramp-down failed: {type(exc).__name__}: {exc}"
-        return True, reason
+    def begin_ramp(self) -> None:
+        self.phase = _RAMP
+        self.j = 0
+        self.ramp_start = self.layer.last
+
+    def _next_state(self) -> JointState:
+        if self.fresh:
+            self.fresh = False
+            return self.state
+        if not self.pending:
+            self.io = True
+            self.state = self.iface.read()
+            self.io, self.pending = False, True
+        return self.state
+
+    def sense(self) -> tuple[np.ndarray, np.ndarray] | None:
+        if self.phase == _RAMP:
+            if self.j >= self.n_ramp:
+                return None
+            state = self._next_state()
+            self.tick = time.perf_counter()
+            self.t = state.t - self.t0
+            return state.q, state.v
+        if self.rec.k and not self.pending:
+            self.io = True
+            self.state = self.iface.read()
+            self.io, self.pending = False, True
+        self.fresh = False
+        state = self.state
+        self.tick = time.perf_counter()
+        t = self.t = state.t - self.t0
+        if self.sigint.raised:
+            self.end_kind, self.end_reason = "sigint", "Ctrl-C (SIGINT)"
+            return None
+        if self.rec.k >= self.n_track:
+            return None
+        if t > self.t_hold_end:
+            speed = float(np.max(np.abs(state.v))) if state.v.size else 0.0
+            if speed <= self.rest_speed:
+                self.end_reason = f"the arm is at rest after the hold (max |v| = {speed:.4f} rad/s)"
+                return None
+            if t > self.t_rest_end:
+                self.end_reason = (
+                    f"the arm was not at rest after the hold: max |v| = {speed:.4f} rad/s > "
+                    f"{self.rest_speed} rad/s"
+                )
+                return None
+        self.layer.check_state(state.q, state.v)
+        self.h = h = (t - self.prev_t) if self.rec.k else self.dt
+        missed = round(h / self.dt) - 1 if self.rec.k else 0
+        if missed > 0 and self.applied is not None:
+            self._fill(missed, state)
+        return state.q, state.v
+
+    def _fill(self, missed: int, state: JointState) -> None:
+        """The estimator through the ticks it did not see, under the torque the robot held."""
+        for i in range(1, missed + 1):
+            w = i / (missed + 1)
+            q = (
+                self.prev_q + w * (state.q - self.prev_q)
+                if self.vector_space
+                else np.asarray(pin.interpolate(self.model, self.prev_q, state.q, w))
+            )
+            v = self.prev_v + w * (state.v - self.prev_v)
+            assert self.applied is not None
+            self.applied.update(q, v)
+            self.applied.told(self.last_told)
+
+    def control(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        finite = bool(np.isfinite(q).all())
+        self.g = self.gravity_of(q) if finite else np.zeros(self.ctrl.nv)
+        if self.phase == _RAMP:
+            try:
+                self.ref = self.ref_fn(self.t)
+            except Exception:
+                self.ref = None
+            hold = self.g - self.damping * v
+            w = 1.0 - (self.j + 1) / self.n_ramp
+            return w * (self.ramp_start + (self.g if self.compensate else 0.0)) + (1.0 - w) * hold
+        ref = self.ref = self.ref_fn(self.t)
+        return self.ctrl.step(q, v, ref[0], ref[1], ref[2], self.h)
+
+    def actuate(self, u: np.ndarray) -> np.ndarray:
+        g = self.g if self.compensate else None
+        if self.phase == _RAMP:
+            hold = self.g - self.damping * self.state.v
+            w = 1.0 - (self.j + 1) / self.n_ramp
+            sent = self.layer.ramp(self.ramp_start, hold, w, g)
+        else:
+            sent = self.layer.command(u, g)
+        if self.applied is not None:
+            told = sent + self.g if self.compensate else sent
+            self.applied.told(told)
+            self.last_told = told
+        return sent
+
+    def apply(self, tau: np.ndarray) -> None:
+        self.compute = time.perf_counter() - self.tick
+        self.io = True
+        self.iface.write(tau)
+        self.io = self.pending = False
+
+    def log(self, u: np.ndarray, tau: np.ndarray) -> None:
+        rec, state, ref, k = self.rec, self.state, self.ref, self.rec.k
+        rec.t[k], rec.q[k], rec.v[k] = self.t, state.q, state.v
+        if self.joint and ref is not None:
+            rec.q_d[k], rec.v_d[k] = ref[0], ref[1]
+            rec.q_error[k] = (
+                state.q - ref[0]
+                if self.vector_space
+                else pin.difference(self.model, ref[0], state.q)
+            )
+        task = self.task
+        if task is not None:
+            rec.x[k] = task.frame_position(state.q)
+            if ref is not None:
+                rec.x_error[k] = task.task_error_at(state.q, ref[0])
+        ramp = self.phase == _RAMP
+        rec.u[k] = (tau + self.g if self.compensate else tau) if ramp else u
+        rec.sent[k], rec.s[k] = tau, self.ctrl.s
+        rec.eta[k], rec.sigma[k] = self.ctrl.eta, self.ctrl.sigma
+        rec.compute[k], rec.robot_dt[k] = self.compute, (self.t - self.prev_t) if k else 0.0
+        rec.success[k], rec.phase[k] = state.success_rate, self.phase
+        rec.k = k + 1
+        self.prev_t = self.t
+        self.prev_q, self.prev_v = state.q, state.v
+        if ramp:
+            self.j += 1
+        elif self.bar is not None and rec.k % 250 == 0:
+            self.bar.update(250)

@@ -29,8 +29,38 @@ __all__ = ["MoveTo", "StartedReference", "TabulatedReference", "time_warp"]
 Reference = Callable[[float], Sequence[Any]]
 
 
-def time_warp(t: float, blend: float) -> tuple[float, float, float]:
-    """`(τ, τ̇, τ̈)` at `t` [s] for a soft start of `blend` [s] (`blend = 0`: `τ = t`)."""
+def time_warp(
+    t: float, blend: float, end: float | None = None, end_blend: float = 0.0
+) -> tuple[float, float, float]:
+    """`(τ, τ̇, τ̈)` at `t` [s]: a soft start of `blend` [s], and optionally a smooth stop.
+
+    The start: `τ̇` rises from 0 to 1 over `[0, blend]` (a quintic, `τ̈` continuous). The stop
+    (when `end` is given): `τ̇` falls from 1 to 0 over `[end − end_blend, end]`, the start's
+    profile mirrored, and the reference rests from `end` on (`τ̇ = τ̈ = 0`). `blend = 0`,
+    `end = None`: `τ = t`.
+
+    Raises:
+        ConfigurationError: when the stop begins before the start has finished
+            (`end − end_blend < blend`) or `end_blend < 0`.
+    """
+    if end is not None:
+        if not end_blend >= 0.0 or end - end_blend < blend:
+            raise ConfigurationError(
+                f"the stop over [{end - end_blend:g}, {end:g}] s must begin after the "
+                f"{blend:g} s soft start, with a stop time >= 0"
+            )
+        if end_blend > 0.0 and t > end - end_blend:
+            tau0 = time_warp(end - end_blend, blend)[0]
+            if t >= end:
+                return tau0 + 0.5 * end_blend, 0.0, 0.0
+            x = (end - t) / end_blend  # 1 at the stop's start, 0 at its end
+            x2 = x * x
+            tau = tau0 + end_blend * (0.5 - x2 * x2 * (2.5 - 3.0 * x + x2))
+            dtau = x2 * x * (10.0 - 15.0 * x + 6.0 * x2)
+            ddtau = -30.0 * x2 * (1.0 - x) * (1.0 - x) / end_blend
+            return tau, dtau, ddtau
+        if t >= end:
+            return time_warp(end, blend)[0], 0.0, 0.0
     if blend <= 0.0 or t >= blend:
         return t - 0.5 * blend, 1.0, 0.0
     if t <= 0.0:
@@ -55,9 +85,13 @@ class StartedReference:
         blend: the soft-start time `T_blend` [s], ≥ 0.
         model: joint space: the model, for `pin.difference`/`pin.integrate` (None: plain
             addition).
+        end: if given, the reference comes to rest at `end` [s] (a smooth stop, zero velocity
+            and acceleration, `time_warp`) and stays there.
+        end_blend: the length of the stop [s].
 
     Raises:
-        ConfigurationError: on a negative blend or a start that does not match the reference.
+        ConfigurationError: on a negative blend, a stop that overlaps the soft start, or a
+            start that does not match the reference.
     """
 
     def __init__(
@@ -66,11 +100,16 @@ class StartedReference:
         start: pin.SE3 | npt.ArrayLike,
         blend: float = 1.0,
         model: pin.Model | None = None,
+        end: float | None = None,
+        end_blend: float = 0.0,
     ) -> None:
         if not (math.isfinite(blend) and blend >= 0.0):
             raise ConfigurationError(f"blend must be finite and >= 0 [s], got {blend}")
         self.reference = reference
         self.blend = float(blend)
+        self.end = None if end is None else float(end)
+        self.end_blend = float(end_blend)
+        time_warp(0.0, self.blend, self.end, self.end_blend)  # validates the stop
         self._model = model
         x0 = reference(0.0)[0]
         self._rotation: np.ndarray | None = None
@@ -99,7 +138,7 @@ class StartedReference:
 
     def __call__(self, t: float) -> tuple[Any, np.ndarray, np.ndarray]:
         """The shifted, warped reference `(x_d, ẋ_d, ẍ_d)` at time `t` [s]."""
-        tau, dtau, ddtau = time_warp(t, self.blend)
+        tau, dtau, ddtau = time_warp(t, self.blend, self.end, self.end_blend)
         x, dx, ddx = self.reference(tau)[:3]
         dx = np.asarray(dx, dtype=float)
         ddx = np.asarray(ddx, dtype=float)

@@ -1,17 +1,26 @@
 """The safety layer that stands between a controller and a real robot.
 
-Before every write, `SafetyLayer.command` turns the controller's torque into the one sent:
+Every limit applies to the torque the joint receives. The controller's torque `u` includes
+gravity (it is the joint torque of its model); a robot that adds gravity itself (Franka:
+`RobotInterface.compensates_gravity`) is sent `u − g(q)` and the joint receives that plus the
+robot's `g(q)`. Before every write, `SafetyLayer.command(u, gravity)` turns `u` into the torque
+sent:
 
 1. a non-finite torque (NaN, Inf) is rejected: `SafetyViolationError`, nothing is sent;
-2. each joint is clipped to `effort_fraction` of its effort limit;
-3. the change from the last sent torque is limited to `torque_rate · period` per joint.
+2. the joint torque is clipped to `effort_fraction` of each joint's effort limit;
+3. the gravity the robot adds (`gravity`, None for none) is taken out: that is what is sent;
+4. the change of the sent torque from the last one is limited to `torque_rate · period` per
+   joint (the robot checks the rate of what it is sent);
+5. the joint torque is clipped once more (the effort clip wins over the rate limit should
+   the robot's gravity have moved under a rate-limited command).
 
 `SafetyLayer.check_state` watches the measured state: a non-finite value, a joint outside the
-position envelope or faster than its velocity bound raises `SafetyViolationError`. The control loop
-answers every violation by `ramp`: the torque goes linearly, over `ramp_time`, from the last
-sent torque to a damping-only hold `−D q̇` (plus `g(q)` when the robot does not compensate
-gravity itself), clipped and rate limited like every other command, and then the robot is
-stopped. docs/hardware.md says what this does and does not promise.
+position envelope or faster than its velocity bound raises `SafetyViolationError`. The control
+loop answers every violation by `ramp`: the joint torque goes linearly, over `ramp_time`, from
+the last one to the damping-only hold `g(q) − D q̇`, clipped and rate limited like every other
+command (the robot's own gravity taken out in the same way), and then the robot is stopped.
+The default `torque_rate` keeps `TORQUE_RATE_MARGIN` below Franka's 1000 N·m/s.
+docs/hardware.md says what this does and does not promise.
 """
 
 from __future__ import annotations
@@ -28,7 +37,13 @@ from smc_pin._validation import as_vector
 from smc_pin.errors import ConfigurationError, SmcPinError
 from smc_pin.robot import Robot
 
-__all__ = ["SafetyLayer", "SafetyLimits", "SafetyViolationError"]
+__all__ = ["TORQUE_RATE_MARGIN", "SafetyLayer", "SafetyLimits", "SafetyViolationError"]
+
+TORQUE_RATE_MARGIN = 1e-3
+"""How far [N·m/s] the layer's default torque rate stays below the robot's limit (Franka:
+`1000 − 1e-3`, libfranka's `kMaxTorqueRate`)."""
+
+_DEFAULT_RATE = 1000.0 - TORQUE_RATE_MARGIN
 
 
 class SafetyViolationError(SmcPinError, RuntimeError):
@@ -55,7 +70,7 @@ class SafetyLimits:
         effort_limit: the robot's effort limits `(nv,)` [N·m], > 0.
         effort_fraction: torques are clipped to this fraction of `effort_limit`, in (0, 1].
         torque_rate: the largest change of the sent torque per second [N·m/s], > 0 (may be
-            `math.inf`); Franka documents a limit of 1000.
+            `math.inf`); default `1000 − TORQUE_RATE_MARGIN`, below Franka's 1000.
         q_lower: lower edge of the position envelope `(nq,)` [rad] (−inf: unbounded).
         q_upper: upper edge of the position envelope `(nq,)` [rad] (+inf: unbounded).
         v_max: velocity bound `(nv,)` [rad/s], > 0.
@@ -75,7 +90,7 @@ class SafetyLimits:
     v_max: np.ndarray
     hold_damping: np.ndarray
     effort_fraction: float = 0.9
-    torque_rate: float = 1000.0
+    torque_rate: float = _DEFAULT_RATE
     ramp_time: float = 0.2
 
     def __post_init__(self) -> None:
@@ -134,7 +149,7 @@ class SafetyLimits:
         robot: Robot,
         *,
         effort_fraction: float = 0.9,
-        torque_rate: float = 1000.0,
+        torque_rate: float = _DEFAULT_RATE,
         position_margin: float = 0.05,
         velocity_fraction: float = 0.8,
         ramp_time: float = 0.2,
@@ -244,6 +259,7 @@ class SafetyLayer:
         self._step = limits.torque_rate * self.period
         self._last = np.zeros(limits.nv)
         self._out = np.zeros(limits.nv)
+        self._zero = np.zeros(limits.nv)
         self.clipped_steps = 0
         self.rate_limited_steps = 0
 
@@ -277,8 +293,13 @@ class SafetyLayer:
             f"joint velocity envelope: |v[{i}]| = {abs(v[i]):.4f} rad/s > {lim.v_max[i]:.4f}"
         )
 
-    def command(self, tau: npt.ArrayLike) -> np.ndarray:
+    def command(self, tau: npt.ArrayLike, gravity: np.ndarray | None = None) -> np.ndarray:
         """The torque to send `(nv,)` [N·m]: checked, clipped, rate limited; becomes `last`.
+
+        Args:
+            tau: the joint torque the controller wants `(nv,)` [N·m], gravity included.
+            gravity: the torque the robot adds itself `(nv,)` [N·m] (`g(q)` for Franka), or
+                None when it adds nothing; it is taken out of what is sent.
 
         Raises:
             SafetyViolationError: on a wrong shape or a non-finite entry (nothing is sent then and
@@ -289,27 +310,32 @@ class SafetyLayer:
             raise SafetyViolationError(f"torque of shape {x.shape}, expected {self._last.shape}")
         if not np.isfinite(x).all():
             raise SafetyViolationError(f"non-finite torque {x}")
-        return self._limit(x)
+        return self._limit(x, self._zero if gravity is None else gravity)
 
-    def _limit(self, x: np.ndarray) -> np.ndarray:
-        flags = _clip_and_rate(x, self._clip, self._step, self._last, self._out)
+    def _limit(self, x: np.ndarray, gravity: np.ndarray) -> np.ndarray:
+        flags = _clip_and_rate(x, gravity, self._clip, self._step, self._last, self._out)
         self.clipped_steps += flags & 1
         self.rate_limited_steps += flags >> 1
         return self._out.copy()
 
-    def ramp(self, start: np.ndarray, hold: np.ndarray, w: float) -> np.ndarray:
-        """A ramp-down command: `w·start + (1 − w)·hold`, clipped and rate limited.
+    def ramp(
+        self, start: np.ndarray, hold: np.ndarray, w: float, gravity: np.ndarray | None = None
+    ) -> np.ndarray:
+        """A ramp-down command, sent terms: `w·(start + g) + (1 − w)·hold − g`, limited.
 
-        Never raises: a non-finite `hold` (a bad measurement) is replaced by zeros.
+        Never raises: a non-finite `hold` or `gravity` (a bad measurement) is replaced by
+        zeros.
 
         Args:
-            start: the torque the ramp began at `(nv,)` [N·m].
-            hold: the hold torque now `(nv,)` [N·m].
+            start: the torque sent when the ramp began `(nv,)` [N·m].
+            hold: the joint torque to hold now, `g(q) − D q̇` `(nv,)` [N·m].
             w: the ramp's weight, 1 at its start and 0 at its end.
+            gravity: what the robot adds itself `(nv,)` [N·m], as in `command`.
         """
+        g = self._zero if gravity is None else np.where(np.isfinite(gravity), gravity, 0.0)
         h = np.where(np.isfinite(hold), hold, 0.0)
         w = min(max(float(w), 0.0), 1.0)
-        return self._limit(w * start + (1.0 - w) * h)
+        return self._limit(w * (start + g) + (1.0 - w) * h, g)
 
 
 @jit
@@ -335,19 +361,29 @@ def _outside(
 
 @jit
 def _clip_and_rate(
-    x: np.ndarray, clip: np.ndarray, step: float, last: np.ndarray, out: np.ndarray
+    x: np.ndarray,
+    g: np.ndarray,
+    clip: np.ndarray,
+    step: float,
+    last: np.ndarray,
+    out: np.ndarray,
 ) -> int:
-    """`out = clip(clip(x, ±clip), last ± step)`, then `last = out`; bit 0: clipped, 1: rate."""
+    """`out = clip(clip(x, ±clip) − g, last ± step)`, its joint torque `out + g` within `±clip`.
+
+    Then `last = out`. Returns bit 0: clipped, bit 1: rate limited.
+    """
     clipped = 0
     limited = 0
     for j in range(x.shape[0]):
         y = min(max(x[j], -clip[j]), clip[j])
         if y != x[j]:
             clipped = 1
+        y -= g[j]
         lo, hi = last[j] - step, last[j] + step
         z = min(max(y, lo), hi)
         if z != y:
             limited = 1
+        z = min(max(z, -clip[j] - g[j]), clip[j] - g[j])  # the effort clip wins
         out[j] = z
         last[j] = z
     return clipped | (limited << 1)
