@@ -603,8 +603,13 @@ class ControlLoop:
                 with realtime:
                     state = iface.read() if callable(start_state) else first
                     ref_fn = self._started(state.q, table)
+                    layer = SafetyLayer(limits, dt)
+                    # the rate limit starts from the torque the robot holds the arm with: 0
+                    # when it adds gravity itself (Franka: the torque must start at 0), else g
+                    if not iface.compensates_gravity:
+                        layer.reset(self._gravity(state.q))
                     stages = _RobotStages(
-                        self, iface, ctrl, ref_fn, SafetyLayer(limits, dt), log, state,
+                        self, iface, ctrl, ref_fn, layer, log, state,
                         n_track, n_ramp, applied, sigint,
                     )  # fmt: skip
                     bar = tqdm(
