@@ -390,3 +390,231 @@ def test_move_to_goes_from_the_measured_start_to_the_goal(two_link: Any) -> None
     np.testing.assert_allclose(res.q_d[0], q0, atol=1e-12)  # the quintic starts at the arm
     np.testing.assert_allclose(res.q_d[1200], goal, atol=1e-12)  # and holds the goal
     np.testing.assert_allclose(res.q[1400], goal, atol=2e-3)
+
+
+# --- the safety promises: limits on the torque the joint receives ---------------------------
+def test_clip_acts_on_the_joint_torque_with_and_without_robot_gravity() -> None:
+    lim = limits(torque_rate=math.inf)  # clip 0.5 · (80, 40, 10) = (40, 20, 5)
+    g = np.array([25.0, -18.0, 4.0])
+    u = np.array([50.0, -30.0, 3.0])  # the joint torque the law wants, gravity included
+    plain = SafetyLayer(lim, 1e-3)
+    np.testing.assert_array_equal(plain.command(u), [40.0, -20.0, 3.0])  # sent = joint torque
+    franka = SafetyLayer(lim, 1e-3)
+    sent = franka.command(u, g)  # the robot adds g itself: the joint receives sent + g
+    np.testing.assert_allclose(sent + g, [40.0, -20.0, 3.0])
+    np.testing.assert_allclose(sent, [15.0, -2.0, -1.0])
+    # gravity beyond the clip is clipped too: the promise is on the joint, not on u − g
+    heavy = SafetyLayer(lim, 1e-3)
+    np.testing.assert_allclose(heavy.command(g * 3.0, g * 3.0) + g * 3.0, [40.0, -20.0, 5.0])
+    # the ramp's hold is the joint torque g − D v, treated the same way
+    ramp = SafetyLayer(lim, 1e-3)
+    hold = np.array([60.0, 0.0, 0.0])
+    np.testing.assert_allclose(ramp.ramp(np.zeros(NV), hold, 0.0, g) + g, [40.0, 0.0, 0.0])
+
+
+def test_rate_limit_on_what_is_sent_and_it_wins_over_the_clip() -> None:
+    lim = limits()  # 1 N·m per period
+    layer = SafetyLayer(lim, 1e-3)
+    g = np.array([10.0, 0.0, 0.0])
+    sent = [layer.command(np.array([30.0, 5.0, 0.0]), g) for _ in range(25)]
+    steps = np.abs(np.diff(np.vstack([np.zeros(NV), *sent]), axis=0))
+    assert steps.max() <= 1.0 + 1e-12
+    np.testing.assert_allclose(sent[-1], [20.0, 5.0, 0.0])
+    # the robot's gravity jumps by 20 N·m: the joint torque comes back to the clip at the
+    # rate limit's pace, not by a jump the robot would abort on
+    moved = [
+        layer.command(np.array([50.0, 5.0, 0.0]), np.array([30.0, 0.0, 0.0])) for _ in range(12)
+    ]
+    np.testing.assert_allclose(moved[0][0], 19.0)
+    np.testing.assert_allclose(moved[-1][0] + 30.0, 40.0)
+
+
+def test_default_torque_rate_keeps_a_margin_below_franka() -> None:
+    from smc_pin.hardware import TORQUE_RATE_MARGIN
+
+    panda = cached_robot("panda")
+    assert SafetyLimits.for_robot(panda).torque_rate == 1000.0 - TORQUE_RATE_MARGIN == 999.999
+    robot, q0 = cached_robot("su_leung_2link"), np.array([-1.2, 0.3])
+    ctrl = JointSMC.auto(robot, 1e-3, q_ref=q0)
+    ref = SinusoidTrajectory(q0, 0.05, 0.5)
+    with pytest.raises(ConfigurationError, match="below the robot's limit"):
+        ControlLoop(SimulatedArm(robot, q0), ctrl, ref, 2.0,
+                    safety=SafetyLimits.for_robot(robot, torque_rate=1000.0))  # fmt: skip
+    ur10 = cached_robot("ur10")  # 330 N·m joints: the ramp lengthens to what the rate needs
+    assert SafetyLimits.for_robot(ur10).ramp_time == pytest.approx(0.298)
+
+
+# --- the pre-flight -------------------------------------------------------------------------
+def test_preflight_refuses_too_fast_and_too_much_torque_before_any_torque(two_link: Any) -> None:
+    robot, q0, controller, _ = two_link
+    fast = SinusoidTrajectory(q0, 0.3, 0.5, model=robot.model)  # 0.94 rad/s peak
+    slow_arm = SafetyLimits.for_robot(robot, velocity_fraction=0.01)  # 0.2 rad/s
+    arm = SimulatedArm(robot, q0)
+    with pytest.raises(PreflightError, match=r"\|v\| = .* above the velocity bound 0.2000"):
+        ControlLoop(arm, controller, fast, 3.0, safety=slow_arm, **QUIET).run()
+    assert arm.sent == [] and arm.reads == 0  # torque control never started
+    weak = SafetyLimits.for_robot(robot, effort_fraction=0.05)  # 10 N·m against its gravity
+    slow = SinusoidTrajectory(q0, 0.05, 0.25, model=robot.model)
+    arm = SimulatedArm(robot, q0)
+    with pytest.raises(PreflightError, match=r"predicted torque .* above the effort clip 10"):
+        ControlLoop(arm, controller, slow, 3.0, safety=weak, **QUIET).run()
+    assert arm.sent == []
+    # the same plan with the limits it fits: the pre-flight's torque is inverse dynamics
+    loop = ControlLoop(SimulatedArm(robot, q0), controller, slow, 3.0, payload=0.0, **QUIET)
+    plan = loop.plan(q0)
+    assert plan is not None
+    k = 1700
+    tau = pin.rnea(robot.model, robot.data, plan.q[k], plan.v[k], plan.a[k])
+    np.testing.assert_allclose(plan.tau[k], tau, atol=1e-9)
+    np.testing.assert_allclose(plan.q[0], q0, atol=1e-12)  # shifted to the start
+    np.testing.assert_allclose(plan.v[-1], 0.0, atol=1e-12)  # and at rest at the end
+
+
+def test_check_plan_names_joint_time_and_limit() -> None:
+    from smc_pin.hardware import check_plan
+
+    robot = cached_robot("panda")
+    lim = SafetyLimits.for_robot(robot)
+    t = np.arange(200) * 1e-3
+    q = np.tile(robot.home(), (200, 1))
+    v = np.zeros((200, 7))
+    a = np.zeros((200, 7))
+    a[120:, 5] = 12.0  # joint 6 accelerates beyond 10 rad/s² at t = 0.12 s
+    with pytest.raises(PreflightError, match=r"joint 'panda_joint6' \(index 5\) at t = 0.120 s"):
+        check_plan(robot, t, q, v, a, lim, compensates_gravity=True)
+    plan = check_plan(robot, t, q, v, a, lim, compensates_gravity=True, check=False)
+    assert plan.peak_rate[5] > 0 and plan.summary()["joints"][5] == "panda_joint6"
+
+
+# --- the stop at rest -------------------------------------------------------------------------
+def test_time_warp_stop_is_smooth_and_rests() -> None:
+    blend, end, stop = 0.5, 3.0, 1.0
+    h = 1e-6
+    for t in np.linspace(0.01, 3.4, 61):
+        _, dtau, ddtau = time_warp(t, blend, end, stop)
+        tp, tm = time_warp(t + h, blend, end, stop), time_warp(t - h, blend, end, stop)
+        np.testing.assert_allclose(dtau, (tp[0] - tm[0]) / (2 * h), atol=1e-5)
+        np.testing.assert_allclose(ddtau, (tp[1] - tm[1]) / (2 * h), atol=1e-4)
+    assert time_warp(end, blend, end, stop)[1:] == (0.0, 0.0)
+    assert time_warp(end + 5.0, blend, end, stop)[0] == time_warp(end, blend, end, stop)[0]
+    with pytest.raises(ConfigurationError, match="soft start"):
+        time_warp(0.0, 1.0, 1.5, 1.0)
+
+
+def test_completed_run_ends_at_rest(two_link: Any) -> None:
+    robot, q0, controller, reference = two_link
+    run = ControlLoop(SimulatedArm(robot, q0), controller, reference, 2.0, soft_start=0.5,
+                      stop_time=0.8, **QUIET).run()  # fmt: skip
+    assert run.stop.kind == "completed" and "at rest" in run.stop.reason
+    res = run.result
+    assert np.abs(res.v[-1]).max() <= 0.02  # the last logged speed
+    rest = (res.t >= 2.0) & (run.timing.phase == 0)
+    assert np.all(res.v_d[rest] == 0.0) and np.ptp(res.q_d[rest], axis=0).max() == 0.0
+
+
+# --- the estimator sees what the joint receives, and missed ticks ---------------------------
+class SkippingArm(SimulatedArm):
+    """Lets one robot tick pass unseen: read number `skip_at` returns two periods later."""
+
+    def __init__(self, *args: Any, skip_at: int, **kw: Any) -> None:
+        super().__init__(*args, **kw)
+        self.skip_at = skip_at
+
+    def read(self) -> JointState:
+        if self.reads + 1 == self.skip_at and self.tau is not None:
+            held = self.tau.copy()
+            super().read()  # the tick the loop does not see, the torque held
+            self.reads -= 1
+            self.tau = held
+        return super().read()
+
+
+def test_estimator_told_the_applied_torque_and_the_missed_tick(two_link: Any) -> None:
+    from smc_pin.sensing import SensorModel
+
+    robot, q0, _, reference = two_link
+    ctrl = JointSMC.auto(robot, 1e-3, q_ref=q0, sensor=SensorModel(delay_periods=1))
+    observer = ctrl.estimator
+    assert observer is not None
+    told: list[np.ndarray] = []
+    updates: list[float] = []
+    commanded = observer.commanded
+    update = observer.update
+
+    def record_commanded(u: Any) -> None:
+        told.append(np.array(u, dtype=float))
+        commanded(u)
+
+    def record_update(q: Any, v: Any) -> Any:
+        updates.append(1.0)
+        return update(q, v)
+
+    observer.commanded = record_commanded  # type: ignore[method-assign]
+    observer.update = record_update  # type: ignore[method-assign]
+    dts: list[float] = []
+    step = ctrl.step
+
+    def record_step(*args: Any) -> Any:
+        dts.append(args[-1])
+        return step(*args)
+
+    ctrl.step = record_step  # type: ignore[method-assign]
+    g0 = pin.computeGeneralizedGravity(robot.model, robot.data, q0)
+    fraction = 1.15 * float(np.max(np.abs(g0) / robot.effort_limit))  # the clip acts
+    lim = SafetyLimits.for_robot(robot, effort_fraction=fraction)
+    arm = SkippingArm(robot, q0, skip_at=400)
+    run = ControlLoop(arm, ctrl, reference, 1.5, soft_start=0.3, stop_time=0.3, safety=lim,
+                      preflight=False, **QUIET).run()  # fmt: skip
+    del told[0], updates[0], dts[0]  # the warm-up step at the home pose, before the run
+    assert ctrl.estimator is observer  # put back after the run
+    assert run.timing.missed_ticks == 1
+    track = int(np.count_nonzero(run.timing.phase == 0))
+    # one update and one torque per robot tick, the unseen one included
+    assert len(updates) == len(told) == track + 1
+    # the law stepped by the period that passed
+    assert sum(dt > 1.5e-3 for dt in dts) == 1 and dts[399] == pytest.approx(2e-3)
+    # what the estimator was told: the torque sent plus the gravity the robot adds, i.e. the
+    # torque the joint received, not the law's own output (which the rate limit cut at the start)
+    g = np.array([pin.computeGeneralizedGravity(robot.model, robot.data, q) for q in run.result.q])
+    joint = run.timing.tau_sent[:track] + g[:track]
+    seen = np.delete(np.vstack(told), 399, axis=0)  # drop the filled-in tick
+    np.testing.assert_allclose(seen, joint, atol=1e-9)
+    np.testing.assert_allclose(told[399], told[398])  # the held torque over the unseen tick
+    assert run.clipped_steps > 0
+    assert np.abs(run.result.u[:track] - joint).max() > 1.0  # the law asked for more
+
+
+class PlainArm(SimulatedArm):
+    """The same arm, but the command is the joint torque: it adds no gravity."""
+
+    compensates_gravity = False
+
+    def read(self) -> JointState:
+        if self.tau is not None:
+            self.tau = self.tau - pin.computeGeneralizedGravity(self.model, self.data, self.q)
+        return super().read()
+
+
+def test_loop_clip_bounds_the_joint_torque_on_both_kinds_of_robot(two_link: Any) -> None:
+    robot, q0, controller, reference = two_link
+    g0 = pin.computeGeneralizedGravity(robot.model, robot.data, q0)
+    fraction = 1.15 * float(np.max(np.abs(g0) / robot.effort_limit))  # just above gravity
+    lim = SafetyLimits.for_robot(robot, effort_fraction=fraction)
+    runs = {}
+    for arm in (SimulatedArm(robot, q0), PlainArm(robot, q0)):
+        runs[arm.compensates_gravity] = run = ControlLoop(
+            arm, controller, reference, 1.5, soft_start=0.3, stop_time=0.3, safety=lim,
+            preflight=False, **QUIET,
+        ).run()  # fmt: skip
+        g = np.array(
+            [pin.computeGeneralizedGravity(robot.model, robot.data, q) for q in run.result.q]
+        )
+        joint = run.timing.tau_sent + (g if arm.compensates_gravity else 0.0)
+        assert np.all(np.abs(joint) <= lim.torque_clip + 1e-9)
+        assert run.clipped_steps > 0
+    # what is sent differs by the gravity the robot adds; the joint torque is the law's, clipped
+    comp, plain = runs[True], runs[False]
+    g = np.array([pin.computeGeneralizedGravity(robot.model, robot.data, q) for q in comp.result.q])
+    np.testing.assert_allclose(
+        comp.timing.tau_sent[:50] + g[:50], plain.timing.tau_sent[:50], atol=1e-6
+    )

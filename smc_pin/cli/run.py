@@ -102,6 +102,12 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
         ),
     )
     sim.add_argument(
+        "--sim-payload",
+        type=float,
+        default=0.0,
+        help="an unknown payload [kg] 5 cm past the last joint of the simulated arm",
+    )
+    sim.add_argument(
         "--sim-gravity",
         action="store_true",
         help="the simulated robot adds gravity to the command itself, as Franka does",
@@ -168,7 +174,12 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
         default=DEFAULT_PAYLOAD,
         help="pre-flight: payload margin at the tool for the predicted torque [kg]",
     )
-    safety.add_argument("--ramp-time", type=float, default=0.2, help="ramp-down time [s]")
+    safety.add_argument(
+        "--ramp-time",
+        type=float,
+        default=None,
+        help="ramp-down time [s] (default 0.2, longer if the rate limit needs it)",
+    )
     safety.add_argument(
         "--position-margin", type=float, default=0.05, help="envelope inside the limits [rad]"
     )
@@ -372,7 +383,10 @@ def _interface(args: argparse.Namespace) -> tuple[RobotInterface, Robot]:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         robot = load_robot(args.robot, args.lock, load_geometry=not args.no_html)
-    plant = make_plant(robot, args.plant)
+    from smc_pin.simulation.tracking import payload_past_last_joint
+
+    carried = payload_past_last_joint(robot, args.sim_payload) if args.sim_payload else robot
+    plant = make_plant(carried, args.plant)
     sim = SimInterface(
         plant,
         robot.home(),
@@ -471,7 +485,12 @@ def run(args: argparse.Namespace) -> int:
         **run_metrics(result_run, t_after),
     }
     if args.interface == "sim":
-        metrics.update(plant=args.plant, sensor=args.sensor, sim_pace=args.sim_pace)
+        metrics.update(
+            plant=args.plant,
+            sensor=args.sensor,
+            sim_pace=args.sim_pace,
+            sim_payload_kg=args.sim_payload,
+        )
     if result_run.plan is not None:
         metrics["plan"] = result_run.plan.summary()
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")

@@ -899,7 +899,7 @@ class _RobotStages(CycleStages):
             sent = self.layer.ramp(self.ramp_start, hold, w, g)
         else:
             sent = self.layer.command(u, g)
-        if self.applied is not None:
+        if self.applied is not None and self.phase == _TRACK:
             told = sent + self.g if self.compensate else sent
             self.applied.told(told)
             self.last_told = told

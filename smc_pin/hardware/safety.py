@@ -10,9 +10,10 @@ sent:
 2. the joint torque is clipped to `effort_fraction` of each joint's effort limit;
 3. the gravity the robot adds (`gravity`, None for none) is taken out: that is what is sent;
 4. the change of the sent torque from the last one is limited to `torque_rate · period` per
-   joint (the robot checks the rate of what it is sent);
-5. the joint torque is clipped once more (the effort clip wins over the rate limit should
-   the robot's gravity have moved under a rate-limited command).
+   joint (the robot checks the rate of what it is sent, and a faster command aborts a Franka
+   motion). The rate limit wins over the clip: a joint torque outside the clip (the first
+   ticks of a robot whose own gravity exceeds it, which the pre-flight refuses) is brought
+   inside at the rate limit's pace, never by a jump.
 
 `SafetyLayer.check_state` watches the measured state: a non-finite value, a joint outside the
 position envelope or faster than its velocity bound raises `SafetyViolationError`. The control
@@ -152,7 +153,7 @@ class SafetyLimits:
         torque_rate: float = _DEFAULT_RATE,
         position_margin: float = 0.05,
         velocity_fraction: float = 0.8,
-        ramp_time: float = 0.2,
+        ramp_time: float | None = None,
         hold_bandwidth: float = 10.0,
         q_ref: npt.ArrayLike | None = None,
     ) -> SafetyLimits:
@@ -166,7 +167,8 @@ class SafetyLimits:
                 each end [rad]; joints without finite limits (or with `nq ≠ 1`) are unbounded.
             velocity_fraction: `v_max` is this fraction of the URDF velocity limits (joints
                 without one: 2 rad/s).
-            ramp_time: see the class [s].
+            ramp_time: see the class [s]; default 0.2, or the time the rate limit needs to bring
+                the largest clipped torque to the hold, rounded up to the millisecond.
             hold_bandwidth: `D_jj = hold_bandwidth · M_jj(q_ref)` [1/s], the hold's damping per
                 unit of the joint's own inertia.
             q_ref: where the inertia is taken (default `robot.home()`).
@@ -199,6 +201,9 @@ class SafetyLimits:
                 lower[iq], upper[iq] = lo + margin, hi - margin
         vel = robot.velocity_limit
         vel = np.where(np.isfinite(vel) & (vel > 0), vel, 2.0)
+        if ramp_time is None:
+            needed = effort_fraction * float(np.max(effort)) / float(torque_rate)
+            ramp_time = max(0.2, math.ceil(needed * 1e3) / 1e3)
         q = robot.home() if q_ref is None else as_vector(q_ref, robot.nq, "q_ref")
         inertia = np.diag(pin.crba(model, model.createData(), q)).copy()
         return cls(
@@ -368,9 +373,9 @@ def _clip_and_rate(
     last: np.ndarray,
     out: np.ndarray,
 ) -> int:
-    """`out = clip(clip(x, ±clip) − g, last ± step)`, its joint torque `out + g` within `±clip`.
+    """`out = clip(clip(x, ±clip) − g, last ± step)`, then `last = out`.
 
-    Then `last = out`. Returns bit 0: clipped, bit 1: rate limited.
+    Returns bit 0: clipped, bit 1: rate limited.
     """
     clipped = 0
     limited = 0
@@ -383,7 +388,6 @@ def _clip_and_rate(
         z = min(max(y, lo), hi)
         if z != y:
             limited = 1
-        z = min(max(z, -clip[j] - g[j]), clip[j] - g[j])  # the effort clip wins
         out[j] = z
         last[j] = z
     return clipped | (limited << 1)
