@@ -13,7 +13,7 @@ __all__ = ["SENSORS", "add_plant_arguments", "sensor_from_name"]
 SENSORS = ("exact", "realistic")
 
 
-def add_plant_arguments(parser: argparse.ArgumentParser) -> None:
+def add_plant_arguments(parser: argparse.ArgumentParser | argparse._ArgumentGroup) -> None:
     """Add `--plant pinocchio|mujoco|pybullet` and `--sensor exact|realistic`."""
     parser.add_argument(
         "--plant",

@@ -195,7 +195,9 @@ class LoopTiming:
         ax_h.set_xlabel("compute per cycle [µs] (read to write)")
         ax_h.set_ylabel("cycles")
         ax_h.legend(fontsize=8)
-        ticks = np.rint(self.robot_dt[1:] / self.period) if len(self.robot_dt) > 1 else []
+        ticks: np.ndarray = (
+            np.rint(self.robot_dt[1:] / self.period) if len(self.robot_dt) > 1 else np.zeros(0)
+        )
         ax_p.plot(np.asarray(ticks), ".", ms=2)
         ax_p.set_xlabel("cycle")
         ax_p.set_ylabel("robot period / control period")
@@ -586,7 +588,7 @@ class ControlLoop:
         kind, reason, t_event, ramped = "completed", "the duration ran out", 0.0, False
         try:
             if applied is not None:
-                ctrl.estimator = applied  # type: ignore[union-attr]
+                setattr(ctrl, "estimator", applied)  # noqa: B010 - the controller's own slot
             with _SigintFlag(self.handle_sigint) as sigint, iface:
                 start_state = getattr(iface, "start_state", None)
                 first = start_state() if callable(start_state) else iface.read()
@@ -642,7 +644,7 @@ class ControlLoop:
                     reason = f"{reason}; stop() failed: {type(exc).__name__}: {exc}"
         finally:
             if applied is not None:
-                ctrl.estimator = estimator  # type: ignore[union-attr]
+                setattr(ctrl, "estimator", estimator)  # noqa: B010
         k = log.k
         stop = StopReport(
             kind, reason, float(t_event), ramped, limits.ramp_time,
@@ -889,7 +891,8 @@ class _RobotStages(CycleStages):
             w = 1.0 - (self.j + 1) / self.n_ramp
             return w * (self.ramp_start + (self.g if self.compensate else 0.0)) + (1.0 - w) * hold
         ref = self.ref = self.ref_fn(self.t)
-        return self.ctrl.step(q, v, ref[0], ref[1], ref[2], self.h)
+        u: np.ndarray = self.ctrl.step(q, v, ref[0], ref[1], ref[2], self.h)
+        return u
 
     def actuate(self, u: np.ndarray) -> np.ndarray:
         g = self.g if self.compensate else None
