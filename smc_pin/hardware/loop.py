@@ -889,7 +889,9 @@ class _RobotStages(CycleStages):
                 self.ref = None
             hold = self.g - self.damping * v
             w = 1.0 - (self.j + 1) / self.n_ramp
-            return w * (self.ramp_start + (self.g if self.compensate else 0.0)) + (1.0 - w) * hold
+            start = self.ramp_start + (self.g if self.compensate else 0.0)
+            mix: np.ndarray = w * start + (1.0 - w) * hold
+            return mix
         ref = self.ref = self.ref_fn(self.t)
         u: np.ndarray = self.ctrl.step(q, v, ref[0], ref[1], ref[2], self.h)
         return u
