@@ -47,7 +47,8 @@ def time_warp(
         if not end_blend >= 0.0 or end - end_blend < blend:
             raise ConfigurationError(
                 f"the stop over [{end - end_blend:g}, {end:g}] s must begin after the "
-                f"{blend:g} s soft start, with a stop time >= 0"
+                f"{blend:g} s soft start, with a stop time >= 0: make the duration at least "
+                "the soft start plus the stop time"
             )
         if end_blend > 0.0 and t > end - end_blend:
             tau0 = time_warp(end - end_blend, blend)[0]
