@@ -160,7 +160,10 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
         "--torque-rate",
         type=float,
         default=None,
-        help=f"[N·m/s] (default: the robot's limit less {TORQUE_RATE_MARGIN})",
+        help=(
+            f"[N·m/s] (default: the robot's limit less {TORQUE_RATE_MARGIN}; none for a "
+            "simulated arm whose drives have no rate limit)"
+        ),
     )
     safety.add_argument(
         "--max-acceleration",
@@ -438,7 +441,7 @@ def run(args: argparse.Namespace) -> int:
     interface, robot = _interface(args)
     controller, reference, desc = _build(args, robot, interface)
     robot_rate = float(interface.torque_rate_limit)
-    default_rate = robot_rate - TORQUE_RATE_MARGIN if math.isfinite(robot_rate) else 1000.0
+    default_rate = robot_rate - TORQUE_RATE_MARGIN if math.isfinite(robot_rate) else math.inf
     limits = SafetyLimits.for_robot(
         robot,
         effort_fraction=args.effort_fraction,

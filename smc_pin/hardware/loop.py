@@ -16,7 +16,8 @@ robot: `write()`; log). There is no sleep anywhere. The loop
   included) and the robot's measured period: a missed tick steps the law by the period that
   passed and the estimator through the tick it did not see;
 - on a safety violation, an exception in the controller or Ctrl-C (SIGINT) ramps the torque
-  over `ramp_time` to a damping-only hold, then calls `stop()`, and says why;
+  over `ramp_time` to a damping-only hold, then calls `stop()`, and says why; a completed run
+  (the arm at rest) ramps to the torque that held it at rest, less the damping;
 - runs with the cyclic garbage collector frozen and off, and, when permitted, pinned to a CPU
   under `SCHED_FIFO` (what it could and could not set is in the log's `info["realtime"]`);
 - logs every cycle in the simulator's `SimulationResult` format, plus its timing.
@@ -462,7 +463,7 @@ class ControlLoop:
         self.period = check_dt(interface.control_period, "control_period")
         robot_rate = float(interface.torque_rate_limit)
         if safety is None:
-            rate = robot_rate - TORQUE_RATE_MARGIN if math.isfinite(robot_rate) else 1e3
+            rate = robot_rate - TORQUE_RATE_MARGIN if math.isfinite(robot_rate) else math.inf
             safety = SafetyLimits.for_robot(controller.robot, torque_rate=rate)
         if safety.nv != controller.nv or safety.q_lower.shape[0] != controller.nq:
             raise ConfigurationError(
@@ -632,7 +633,7 @@ class ControlLoop:
                         bar.close()
                     t_event = stages.t
                     if kind != "interface":
-                        stages.begin_ramp()
+                        stages.begin_ramp(kind == "completed")
                         try:
                             ControlCycle(stages).run()
                             ramped = True
@@ -807,14 +808,25 @@ class _RobotStages(CycleStages):
         self.tick = 0.0
         self.j = 0
         self.ramp_start = np.zeros(ctrl.nv)
+        self.residual = np.zeros(ctrl.nv)
         self.prev_q, self.prev_v = state.q.copy(), state.v.copy()
         self.last_told = np.zeros(ctrl.nv)
         self.end_kind, self.end_reason = "completed", "the duration ran out"
 
-    def begin_ramp(self) -> None:
+    def begin_ramp(self, completed: bool) -> None:
+        """Start the ramp-down.
+
+        After a fault: to the damping-only hold. After a completed run (the arm at rest): to
+        the torque that held it there (its part beyond the model's gravity kept), less the
+        damping.
+        """
         self.phase = _RAMP
         self.j = 0
         self.ramp_start = self.layer.last
+        if completed and self.rec.k:
+            k = self.rec.k - 1
+            joint = self.rec.sent[k] + (self.g if self.compensate else 0.0)
+            self.residual = joint - self.g
 
     def _next_state(self) -> JointState:
         if self.fresh:
@@ -887,7 +899,7 @@ class _RobotStages(CycleStages):
                 self.ref = self.ref_fn(self.t)
             except Exception:
                 self.ref = None
-            hold = self.g - self.damping * v
+            hold = self.g + self.residual - self.damping * v
             w = 1.0 - (self.j + 1) / self.n_ramp
             start = self.ramp_start + (self.g if self.compensate else 0.0)
             mix: np.ndarray = w * start + (1.0 - w) * hold
@@ -899,7 +911,7 @@ class _RobotStages(CycleStages):
     def actuate(self, u: np.ndarray) -> np.ndarray:
         g = self.g if self.compensate else None
         if self.phase == _RAMP:
-            hold = self.g - self.damping * self.state.v
+            hold = self.g + self.residual - self.damping * self.state.v
             w = 1.0 - (self.j + 1) / self.n_ramp
             sent = self.layer.ramp(self.ramp_start, hold, w, g)
         else:
