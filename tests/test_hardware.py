@@ -266,7 +266,8 @@ def test_loop_tracks_removes_gravity_ramps_and_stops(two_link: Any) -> None:
     assert run.max_torque_rate() <= 1000.0 * (1 + 1e-9)
     # completed at rest: the ramp goes to the torque that held the arm there, less damping
     last = np.flatnonzero(track)[-1]
-    hold = run.timing.tau_sent[last] - run.limits.hold_damping * res.v[-1]
+    held = np.mean(run.timing.tau_sent[last - 99 : last + 1], axis=0)  # its last 0.1 s
+    hold = held - run.limits.hold_damping * res.v[-1]
     np.testing.assert_allclose(run.timing.tau_sent[-1], hold, atol=1e-6)
     err = np.degrees(np.abs(res.q_error[track][1000:])).max()
     assert err < 1.0, err

@@ -817,16 +817,19 @@ class _RobotStages(CycleStages):
         """Start the ramp-down.
 
         After a fault: to the damping-only hold. After a completed run (the arm at rest): to
-        the torque that held it there (its part beyond the model's gravity kept), less the
-        damping.
+        the torque that held it there (its mean over the last 0.1 s; its part beyond the
+        model's gravity kept), less the damping.
         """
         self.phase = _RAMP
         self.j = 0
         self.ramp_start = self.layer.last
         if completed and self.rec.k:
-            k = self.rec.k - 1
-            joint = self.rec.sent[k] + (self.g if self.compensate else 0.0)
-            self.residual = joint - self.g
+            # the mean over the last 0.1 s of the hold: the law's torque chatters tick to tick
+            k = self.rec.k
+            n = min(k, max(1, round(0.1 / self.dt)))
+            held = np.mean(self.rec.sent[k - n : k], axis=0)
+            self.residual = held - (0.0 if self.compensate else self.g)
+            self.ramp_start = held  # not the last tick's chatter (the rate limit still acts)
 
     def _next_state(self) -> JointState:
         if self.fresh:
