@@ -264,11 +264,13 @@ def test_loop_tracks_removes_gravity_ramps_and_stops(two_link: Any) -> None:
     np.testing.assert_allclose(run.timing.tau_sent[track], (res.u - g)[track], atol=1e-9)
     np.testing.assert_allclose(np.vstack(arm.sent), run.timing.tau_sent)
     assert run.max_torque_rate() <= 1000.0 * (1 + 1e-9)
-    # completed at rest: the ramp goes to the torque that held the arm there, less damping
-    last = np.flatnonzero(track)[-1]
-    held = np.mean(run.timing.tau_sent[last - 99 : last + 1], axis=0)  # its last 0.1 s
-    hold = held - run.limits.hold_damping * res.v[-1]
-    np.testing.assert_allclose(run.timing.tau_sent[-1], hold, atol=1e-6)
+    # completed at rest: the law keeps holding the arm over the last ticks, then stop()
+    final = run.timing.phase == 1
+    g_final = np.array(
+        [pin.computeGeneralizedGravity(robot.model, robot.data, q) for q in res.q[final]]
+    )
+    np.testing.assert_allclose(run.timing.tau_sent[final], res.u[final] - g_final, atol=1e-9)
+    assert np.abs(res.v[final]).max() <= 0.02
     err = np.degrees(np.abs(res.q_error[track][1000:])).max()
     assert err < 1.0, err
 
@@ -571,7 +573,8 @@ def test_estimator_told_the_applied_torque_and_the_missed_tick(two_link: Any) ->
     del told[0], updates[0], dts[0]  # the warm-up step at the home pose, before the run
     assert ctrl.estimator is observer  # put back after the run
     assert run.timing.missed_ticks == 1
-    track = int(np.count_nonzero(run.timing.phase == 0))
+    assert run.stop.kind == "completed"
+    track = len(run.result.t)  # completed: the law ran at every tick, the final hold included
     # one update and one torque per robot tick, the unseen one included
     assert len(updates) == len(told) == track + 1
     # the law stepped by the period that passed

@@ -17,7 +17,7 @@ robot: `write()`; log). There is no sleep anywhere. The loop
   passed and the estimator through the tick it did not see;
 - on a safety violation, an exception in the controller or Ctrl-C (SIGINT) ramps the torque
   over `ramp_time` to a damping-only hold, then calls `stop()`, and says why; a completed run
-  (the arm at rest) ramps to the torque that held it at rest, less the damping;
+  (the arm at rest) keeps the law holding it for `ramp_time` more, then stops;
 - runs with the cyclic garbage collector frozen and off, and, when permitted, pinned to a CPU
   under `SCHED_FIFO` (what it could and could not set is in the log's `info["realtime"]`);
 - logs every cycle in the simulator's `SimulationResult` format, plus its timing.
@@ -808,28 +808,22 @@ class _RobotStages(CycleStages):
         self.tick = 0.0
         self.j = 0
         self.ramp_start = np.zeros(ctrl.nv)
-        self.residual = np.zeros(ctrl.nv)
+        self.law_holds = False
         self.prev_q, self.prev_v = state.q.copy(), state.v.copy()
         self.last_told = np.zeros(ctrl.nv)
         self.end_kind, self.end_reason = "completed", "the duration ran out"
 
     def begin_ramp(self, completed: bool) -> None:
-        """Start the ramp-down.
+        """Start the last `n_ramp` ticks.
 
-        After a fault: to the damping-only hold. After a completed run (the arm at rest): to
-        the torque that held it there (its mean over the last 0.1 s; its part beyond the
-        model's gravity kept), less the damping.
+        After a fault: the ramp-down to the damping-only hold. After a completed run (the arm
+        at rest): the law keeps holding it on the rested reference, and the robot is stopped
+        after (a ramp away from the torque that holds it would let it move).
         """
         self.phase = _RAMP
         self.j = 0
         self.ramp_start = self.layer.last
-        if completed and self.rec.k:
-            # the mean over the last 0.1 s of the hold: the law's torque chatters tick to tick
-            k = self.rec.k
-            n = min(k, max(1, round(0.1 / self.dt)))
-            held = np.mean(self.rec.sent[k - n : k], axis=0)
-            self.residual = held - (0.0 if self.compensate else self.g)
-            self.ramp_start = held  # not the last tick's chatter (the rate limit still acts)
+        self.law_holds = completed
 
     def _next_state(self) -> JointState:
         if self.fresh:
@@ -848,6 +842,11 @@ class _RobotStages(CycleStages):
             state = self._next_state()
             self.tick = time.perf_counter()
             self.t = state.t - self.t0
+            if self.law_holds:
+                self.h = (self.t - self.prev_t) if self.rec.k else self.dt
+                missed = round(self.h / self.dt) - 1
+                if missed > 0 and self.applied is not None:
+                    self._fill(missed, state)
             return state.q, state.v
         if self.rec.k and not self.pending:
             self.io = True
@@ -897,12 +896,12 @@ class _RobotStages(CycleStages):
     def control(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         finite = bool(np.isfinite(q).all())
         self.g = self.gravity_of(q) if finite else np.zeros(self.ctrl.nv)
-        if self.phase == _RAMP:
+        if self.phase == _RAMP and not self.law_holds:
             try:
                 self.ref = self.ref_fn(self.t)
             except Exception:
                 self.ref = None
-            hold = self.g + self.residual - self.damping * v
+            hold = self.g - self.damping * v
             w = 1.0 - (self.j + 1) / self.n_ramp
             start = self.ramp_start + (self.g if self.compensate else 0.0)
             mix: np.ndarray = w * start + (1.0 - w) * hold
@@ -913,13 +912,14 @@ class _RobotStages(CycleStages):
 
     def actuate(self, u: np.ndarray) -> np.ndarray:
         g = self.g if self.compensate else None
-        if self.phase == _RAMP:
-            hold = self.g + self.residual - self.damping * self.state.v
+        ramp = self.phase == _RAMP and not self.law_holds
+        if ramp:
+            hold = self.g - self.damping * self.state.v
             w = 1.0 - (self.j + 1) / self.n_ramp
             sent = self.layer.ramp(self.ramp_start, hold, w, g)
         else:
             sent = self.layer.command(u, g)
-        if self.applied is not None and self.phase == _TRACK:
+        if self.applied is not None and not ramp:
             told = sent + self.g if self.compensate else sent
             self.applied.told(told)
             self.last_told = told
@@ -947,7 +947,8 @@ class _RobotStages(CycleStages):
             if ref is not None:
                 rec.x_error[k] = task.task_error_at(state.q, ref[0])
         ramp = self.phase == _RAMP
-        rec.u[k] = (tau + self.g if self.compensate else tau) if ramp else u
+        mixed = ramp and not self.law_holds
+        rec.u[k] = (tau + self.g if self.compensate else tau) if mixed else u
         rec.sent[k], rec.s[k] = tau, self.ctrl.s
         rec.eta[k], rec.sigma[k] = self.ctrl.eta, self.ctrl.sigma
         rec.compute[k], rec.robot_dt[k] = self.compute, (self.t - self.prev_t) if k else 0.0
