@@ -91,12 +91,15 @@ class ControlCycle:
         s = self.stages
         sense, estimate, control = s.sense, s.estimate, s.control
         actuate, apply, log = s.actuate, s.apply, s.log
-        self.cycles = 0
-        while (measured := sense()) is not None:
-            q, v = estimate(measured[0], measured[1])
-            u = control(q, v)
-            tau = actuate(u)
-            apply(tau)
-            log(u, tau)
-            self.cycles += 1
-        return self.cycles
+        done = 0
+        try:
+            while (measured := sense()) is not None:
+                q, v = estimate(*measured)
+                u = control(q, v)
+                tau = actuate(u)
+                apply(tau)
+                log(u, tau)
+                done += 1
+        finally:
+            self.cycles = done
+        return done

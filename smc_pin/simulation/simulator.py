@@ -209,6 +209,7 @@ def simulate(
     )  # fmt: skip
     try:
         ControlCycle(stages).run()
+        bar.update(n_steps - bar.n)
     finally:
         bar.close()
     described = dict(info or {}, integrator=getattr(engine, "integrator", engine.engine))
@@ -321,13 +322,17 @@ class _SimulationStages(CycleStages):
                 raise  # a wrong shape: the controller's error, as the plant words it
             _raise_bad_torque(self.robot, t, bad)
         q, v = self.q, self.v = engine.read()
-        _check_divergence(self.robot, t + dt, q, v, self.max_velocity)
-        self.limits.check(t + dt, q)
-        self.bar.update(1)
+        limits = self.limits
+        # one compiled call for both checks; nonzero: a divergence or a joint newly out
+        if _state_code(q, v, self.max_velocity, limits._index, limits._bounds, limits._warned):
+            _check_divergence(self.robot, t + dt, q, v, self.max_velocity)
+            limits.check(t + dt, q)
+        if not self.k & 63:
+            self.bar.update(64 if self.k else 0)
 
     def log(self, u: np.ndarray, tau: np.ndarray) -> None:
         k, ref, controller = self.k, self.ref, self.controller
-        q = self.r_q[k]
+        q = self.r_q[k]  # the true state at t_k (the plant has moved on)
         if self.joint_space:
             self.r_qd[k], self.r_vd[k] = ref[0], ref[1]
             if self.vector_space:
@@ -425,6 +430,21 @@ def _check_divergence(robot: Robot, t: float, q: np.ndarray, v: np.ndarray, limi
         f"(velocity index {joint}): |v| = {abs(v[joint]):.3g} rad/s exceeds {limit:g} or is not "
         "finite"
     )
+
+
+@jit
+def _state_code(
+    q: np.ndarray,
+    v: np.ndarray,
+    limit: float,
+    index: np.ndarray,
+    bounds: np.ndarray,
+    warned: np.ndarray,
+) -> int:
+    """0: the state is fine and inside the limits warned about; 1: look closer (either check)."""
+    if _first_bad(q, v, limit) >= 0 or _newly_outside(q, index, bounds, warned) >= 0:
+        return 1
+    return 0
 
 
 @jit
