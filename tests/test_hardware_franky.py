@@ -210,6 +210,14 @@ def test_refused_plan_then_forced_violation(  # type: ignore[no-untyped-def]
     assert not (tmp_path / "result.npz").exists()
     with FrankaInterface(HOST, "ignore") as arm:
         np.testing.assert_allclose(arm.start_state().q, FRANKY_START, atol=2e-3)
+    if "PREEMPT_RT" not in os.uname().version:  # libfranka refuses realtime here: say what to do
+        argv = ["run", "--robot-ip", HOST, "--robot", fr3_urdf, "--duration", "3"]
+        argv += ["--out", str(tmp_path / "rt"), "--quiet", "--no-html", "--no-rt-setup"]
+        with contextlib.redirect_stderr(io.StringIO()) as err:
+            assert main(argv) == 2
+        text = err.getvalue()
+        assert "install a PREEMPT_RT kernel for a real arm" in text, text
+        assert "--realtime ignore for a simulator" in text
     # the envelope forced during the run (the pre-flight off, or it would refuse the plan)
     q_home = fr3.home()
     controller = JointSMC.auto(fr3, 1e-3, q_ref=q_home)
