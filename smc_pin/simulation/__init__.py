@@ -1,5 +1,6 @@
-"""Closed-loop simulation: plant, uncertainties, results and metrics."""
+"""Closed-loop simulation: the loop shape, plant, uncertainties, results and metrics."""
 
+from smc_pin.simulation.loop import LOOP_STAGES, ControlCycle, CycleStages
 from smc_pin.simulation.metrics import (
     TaskMetrics,
     TrackingMetrics,
@@ -15,6 +16,9 @@ from smc_pin.simulation.uncertainties import Friction, MeasurementNoise, sinusoi
 
 __all__ = [
     "INTEGRATORS",
+    "LOOP_STAGES",
+    "ControlCycle",
+    "CycleStages",
     "Friction",
     "MeasurementNoise",
     "SimulationResult",
