@@ -169,3 +169,29 @@ def test_sim_interface_validates() -> None:
     iface = SimInterface(PinocchioPlant(robot), sensor=None, compensates_gravity=True)
     assert iface.sensor_model().is_exact and iface.torque_rate_limit == float("inf")
     assert SafetyLimits.for_robot(robot).nv == 2
+
+
+def test_cartesian_plan_is_checked_as_joint_motion() -> None:
+    from smc_pin.trajectories import CircleTrajectory, frame_pose
+
+    robot = _load("panda")
+    q0 = robot.home()
+    iface = SimInterface(PinocchioPlant(robot), q0, pace="free")
+    frame = robot.end_effector_frame
+    ctrl = build_controller(iface, robot, space="cartesian", q_ref=q0, frame=frame, mode="pose")
+    pose = frame_pose(robot, q0, frame)
+    circle = CircleTrajectory.from_pose(pose, 0.05, 0.5, plane="xy")
+    plan = ControlLoop(iface, ctrl, circle, 2.5, realtime_setup=False).plan(q0)
+    assert plan is not None
+    # the joint plan follows the circle: the tool's path from forward kinematics
+    data = robot.model.createData()
+    x = []
+    for q in plan.q[::100]:
+        pin.framesForwardKinematics(robot.model, data, q)
+        x.append(np.array(data.oMf[robot.model.getFrameId(frame)].translation))
+    assert 0.09 < np.ptp(np.array(x)[:, 0]) < 0.11  # across the 10 cm diameter
+    np.testing.assert_allclose(plan.v[-1], 0.0, atol=1e-6)  # at rest at the end
+    huge = CircleTrajectory.from_pose(pose, 0.6, 1.0, plane="xy")
+    with pytest.raises(PreflightError, match=r"joint 'panda_joint\d' \(index \d\) at t = "):
+        ControlLoop(iface, ctrl, huge, 2.5, realtime_setup=False).run()
+    assert iface.ticks == 0

@@ -406,7 +406,7 @@ def _dry_run(loop: ControlLoop, interface: RobotInterface, out: Path) -> int:
         start = interface.start_state()
     plan = loop.plan(start.q, check=False)
     if plan is None:
-        print("dry run: the pre-flight covers joint references; a Cartesian plan is not checked")
+        print("dry run: no pre-flight for this controller")
         return 0
     summary = plan.summary()
     (out / "plan.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")

@@ -229,8 +229,8 @@ class LoopRun:
         clipped_steps: commands in which the safety layer clipped a joint.
         rate_limited_steps: commands in which the rate limit slowed a joint.
         limits: the safety limits that were applied.
-        plan: the pre-flight's checked plan (None for a task-space reference, which the
-            pre-flight does not cover).
+        plan: the pre-flight's checked plan (a task-space reference as the joint motion it
+            asks for), or None without a pre-flight.
     """
 
     result: SimulationResult
@@ -529,23 +529,57 @@ class ControlLoop:
     def plan(self, q0: Any, *, check: bool = True) -> PlanCheck | None:
         """The pre-flight of the run from the configuration `q0` `(nq,)`, without a robot.
 
-        `smc-pin run --dry-run` calls it with the measured start. None for a task-space
-        controller (the pre-flight covers joint references).
+        `smc-pin run --dry-run` calls it with the measured start. A task-space reference is
+        turned into joint motion first (`_joint_plan`). None for a task controller without a
+        `TaskSpace` (`.task`).
 
         Raises:
             PreflightError: with `check`, the first breach of a limit.
         """
         q_start = np.asarray(q0, dtype=float).reshape(-1)
-        if not isinstance(self.controller, JointController):
+        joint = isinstance(self.controller, JointController)
+        if not joint and getattr(self.controller, "task", None) is None:
             return None
         n = round((self.duration + self.hold_time) / self.period) + 1
-        table = self._tabulate(n) if self.controller.robot.vector_space else None
+        table = self._tabulate(n) if joint and self.controller.robot.vector_space else None
         return self._check(self._started(q_start, table), n, q_start, check)
+
+    _PLAN_GAIN = 50.0  # [1/s] the task error's feedback in the pre-flight's joint plan
+
+    def _joint_plan(
+        self, ref_fn: Reference, t: np.ndarray, q0: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """A task reference as joint motion: damped least squares on the controller's task.
+
+        `v = J⁺ (ẋ_d − K e)`, `q ⊕= T v` from the measured `q0` (`J`, `e` of the controller's
+        `TaskSpace`, LOCAL_WORLD_ALIGNED); the acceleration is the difference of `v`. It is the
+        motion the law asks for up to its posture term in the null space.
+        """
+        task = self.controller.task  # type: ignore[attr-defined]
+        model, dt = self._model, self.period
+        n, nv = t.shape[0], self.controller.nv
+        q = np.empty((n, q0.shape[0]))
+        v = np.zeros((n, nv))
+        qk, vk = q0.copy(), np.zeros(nv)
+        for k in range(n):
+            x_d, rates, _ = task.reference(*ref_fn(float(t[k]))[:3])
+            J, _ = task.kinematics(qk, vk, x_d)
+            pinv, _ = task.inverse(J)
+            q[k] = qk
+            vk = pinv @ (rates - self._PLAN_GAIN * task.error)
+            v[k] = vk
+            qk = np.asarray(pin.integrate(model, qk, dt * vk))
+        a = np.zeros_like(v)
+        a[1:] = np.diff(v, axis=0) / dt
+        task.reset()
+        return q, v, a
 
     def _check(self, ref_fn: Reference, n: int, q0: np.ndarray, check: bool) -> PlanCheck:
         robot, dt = self.controller.robot, self.period
         t = np.arange(n) * dt
-        if isinstance(ref_fn, TabulatedReference) and ref_fn.q.shape[0] >= n:
+        if not isinstance(self.controller, JointController):
+            q, v, a = self._joint_plan(ref_fn, t, q0)
+        elif isinstance(ref_fn, TabulatedReference) and ref_fn.q.shape[0] >= n:
             q = ref_fn.q[:n] + ref_fn.shift
             v, a = ref_fn.v[:n], ref_fn.a[:n]
         else:
@@ -600,7 +634,7 @@ class ControlLoop:
                     )
                 if self.start_envelope is not None:
                     limits = limits.with_envelope_around(first.q, self.start_envelope)
-                if self.preflight and joint:
+                if self.preflight and (joint or getattr(ctrl, "task", None) is not None):
                     plan = self._check(self._started(first.q, table), n_plan, first.q, True)
                 ctrl.reset()
                 with realtime:

@@ -1,8 +1,9 @@
 """Pre-flight: the whole plan checked against the limits before the first torque is sent.
 
 After the loop has read where the arm stands, and before torque control starts, the reference
-it will track (shifted to the measured start, soft start and stop included) is sampled at
-every tick and checked:
+it will track (shifted to the measured start, soft start and stop included; a task-space
+reference as the joint motion it asks for, `ControlLoop._joint_plan`) is sampled at every tick
+and checked:
 
 - every position inside the safety envelope (`SafetyLimits.q_lower`, `q_upper`);
 - every velocity within `SafetyLimits.v_max` and every acceleration within `max_acceleration`;
