@@ -572,6 +572,11 @@ def test_estimator_told_the_applied_torque_and_the_missed_tick(two_link: Any) ->
                       preflight=False, **QUIET).run()  # fmt: skip
     del told[0], updates[0], dts[0]  # the warm-up step at the home pose, before the run
     assert ctrl.estimator is observer  # put back after the run
+    from smc_pin.hardware.loop import _AppliedTorque
+
+    wrapped = _AppliedTorque(observer)  # what the law sees during the run: its own observer
+    np.testing.assert_array_equal(wrapped.disturbance, observer.disturbance)
+    assert wrapped.lead == observer.lead and wrapped.delay_periods == observer.delay_periods
     assert run.timing.missed_ticks == 1
     assert run.stop.kind == "completed"
     track = len(run.result.t)  # completed: the law ran at every tick, the final hold included

@@ -388,6 +388,15 @@ class _AppliedTorque(StateEstimator):
     def told(self, tau: np.ndarray) -> None:
         self.inner.commanded(tau)
 
+    def __getattr__(self, name: str) -> Any:
+        """Everything else is the inner estimator's (`disturbance`, `estimate`, ...).
+
+        A law that reads its estimator sees the one it was built with.
+        """
+        if name == "inner":  # not set yet (copy, pickle): no recursion
+            raise AttributeError(name)
+        return getattr(self.inner, name)
+
 
 class ControlLoop:
     """Run `controller` on a robot through `interface`, paced by the robot's clock.
