@@ -11,6 +11,7 @@ the next step to take (`franka_advice`).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from types import TracebackType
 from typing import Any
@@ -20,6 +21,7 @@ import numpy.typing as npt
 
 from smc_pin.errors import ConfigurationError
 from smc_pin.hardware.interface import HardwareError, JointState
+from smc_pin.hardware.safety import TORQUE_RATE_MARGIN
 from smc_pin.sensing import ActuatorModel, SensorModel
 
 __all__ = ["FRANKA_DOF", "FrankaInterface", "franka_advice"]
@@ -148,8 +150,14 @@ class FrankaInterface:
         return SensorModel(velocity="measured", delay_periods=1)
 
     def actuator_model(self) -> ActuatorModel:
-        """Franka's drives: 87/12 N·m, 1000 N·m/s (`ActuatorModel.franka()`)."""
-        return ActuatorModel.franka()
+        """Franka's drives as the controller may use them.
+
+        `ActuatorModel.franka()` (87/12 N·m) with the rate the safety layer lets through,
+        1000 − `TORQUE_RATE_MARGIN` N·m/s.
+        """
+        return dataclasses.replace(
+            ActuatorModel.franka(), torque_rate_limit=self.torque_rate_limit - TORQUE_RATE_MARGIN
+        )
 
     def _error(self, what: str, exc: BaseException) -> HardwareError:
         """A `HardwareError` with libfranka's message, the robot's flags and the next step."""

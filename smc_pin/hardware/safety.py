@@ -46,6 +46,10 @@ TORQUE_RATE_MARGIN = 1e-3
 
 _DEFAULT_RATE = 1000.0 - TORQUE_RATE_MARGIN
 
+_RATE_TOLERANCE = 1e-9
+"""[N·m] a rate-limit cut this small (rounding in a law that plans to the same limit) is not
+counted in `rate_limited_steps`; the torque sent is cut all the same."""
+
 
 class SafetyViolationError(SmcPinError, RuntimeError):
     """A torque or a measured state broke the safety limits; the loop ramps down and stops."""
@@ -386,7 +390,7 @@ def _clip_and_rate(
         y -= g[j]
         lo, hi = last[j] - step, last[j] + step
         z = min(max(y, lo), hi)
-        if z != y:
+        if abs(z - y) > _RATE_TOLERANCE:  # a cut of float noise is not the limit acting
             limited = 1
         out[j] = z
         last[j] = z
