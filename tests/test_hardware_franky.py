@@ -184,8 +184,10 @@ def test_cartesian_circle(franky_server: int, fr3) -> None:  # type: ignore[no-u
     # 2.9 s with the 1 s soft start and the 1 s stop: 0.95 turn of the path, ending before it
     # comes back through the start, where the arm's joints 1 and 3 are aligned
     # (docs/hardware.md, known issue)
+    policy = os.sched_getscheduler(0)
     run = ControlLoop(FrankaInterface(HOST, "ignore"), controller, circle, 2.9,
                       realtime_setup=False).run()  # fmt: skip
+    assert os.sched_getscheduler(0) == policy  # libfranka's SCHED_FIFO 99 given back
     assert run.stop.kind == "completed", (run.stop, run.timing.summary())
     tracked = run.tracking_result()
     np.testing.assert_allclose(tracked.q[0], FRANKY_START, atol=2e-3)  # a fresh server

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 from types import TracebackType
 from typing import Any
 
@@ -77,6 +78,23 @@ def franka_advice(message: str, flags: list[str]) -> str:
     return _ADVICE["other"]
 
 
+def _scheduling() -> tuple[int, Any] | None:
+    """The calling thread's scheduling policy and parameters (None where not available)."""
+    try:
+        return os.sched_getscheduler(0), os.sched_getparam(0)
+    except (AttributeError, OSError):
+        return None
+
+
+def _restore_scheduling(policy: tuple[int, Any] | None) -> None:
+    if policy is None:
+        return
+    try:
+        os.sched_setscheduler(0, policy[0], policy[1])
+    except (AttributeError, OSError):
+        pass  # not permitted: the policy stays as libfranka left it
+
+
 def _error_flags(errors: Any) -> list[str]:
     """The names of the flags set in a libfranka `Errors` object."""
     names: list[str] = []
@@ -136,6 +154,7 @@ class FrankaInterface:
         self.realtime = realtime
         self.recover = bool(recover)
         self._lib: Any = None
+        self._policy: tuple[int, Any] | None = None
         self._robot: Any = None
         self._control: Any = None
         self._torques: Any = None
@@ -187,6 +206,9 @@ class FrankaInterface:
                 message carries libfranka's, the robot's error flags and what to do).
         """
         lib = self._lib = _import_pylibfranka()
+        # libfranka raises the calling thread to SCHED_FIFO 99 when it may (even with
+        # kIgnore) and never lowers it: stop() gives the thread back its policy
+        self._policy = _scheduling()
         config = (
             lib.RealtimeConfig.kEnforce
             if self.realtime == "enforce"
@@ -196,6 +218,7 @@ class FrankaInterface:
             self._robot = lib.Robot(self.ip, config)
         except Exception as exc:  # libfranka raises its own exception types
             self._robot = None
+            _restore_scheduling(self._policy)
             raise self._error("cannot connect", exc) from exc
         if self.recover:
             try:
@@ -269,3 +292,5 @@ class FrankaInterface:
                 robot.stop()
             except Exception as exc:
                 raise HardwareError(f"stopping {self.ip} failed: {exc}") from exc
+            finally:
+                _restore_scheduling(self._policy)
