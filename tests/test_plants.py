@@ -192,7 +192,8 @@ def test_closed_loop_on_mujoco_matches_pinocchio():
     assert runs["mujoco"].info["plant"] == "mujoco"
 
 
-def test_mujoco_divergence_is_an_error_not_a_silent_reset():
+def test_mujoco_divergence_is_an_error_not_a_silent_reset(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # MuJoCo writes MUJOCO_LOG.TXT into the working folder
     robot = _robot("su_leung_2link")
     plant = MujocoPlant(robot)
     plant.reset(robot.neutral())
@@ -200,6 +201,7 @@ def test_mujoco_divergence_is_an_error_not_a_silent_reset():
         warnings.simplefilter("ignore")
         with pytest.raises(SimulationError, match="MuJoCo"):
             plant.advance(np.full(robot.nv, 1e30), 1e-3)
+    assert (tmp_path / "MUJOCO_LOG.TXT").is_file()  # its warning went to the temporary folder
 
 
 def test_unknown_engine_lists_the_engines():

@@ -602,10 +602,21 @@ def test_plant_step_that_divides_the_period_is_accepted():
         progress=False,
     )
     assert res.plant_dt == pytest.approx(1e-3 / 3, rel=1e-12)
+    # by default the step comes from the plant's error tolerance: at rest, one step a period
     default = simulate(
         robot, ZeroTorque(robot), _still(robot, HANGING), 0.01, control_dt=1e-3, progress=False
     )
-    assert default.plant_dt == pytest.approx(1e-4, rel=1e-12)
+    assert default.plant_dt == pytest.approx(1e-3, rel=1e-12)
+    euler = simulate(
+        robot,
+        ZeroTorque(robot),
+        _still(robot, HANGING),
+        0.01,
+        control_dt=1e-3,
+        integrator="semi_implicit_euler",
+        progress=False,
+    )
+    assert euler.plant_dt == pytest.approx(1e-4, rel=1e-12)  # Euler: a tenth of the period
 
 
 @pytest.mark.parametrize("plant_name", ["ur5", "double_pendulum_continuous"])

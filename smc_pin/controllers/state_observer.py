@@ -17,17 +17,22 @@ that actually act on it (those commanded `d` periods before, `d = delay_periods`
 With `delay_periods = 0` it is a plain extended-state observer (lead 0). The measured velocity
 is not used: a differenced, filtered velocity lags by several periods, which is what the
 observer is there to remove.
+
+A step runs in the observer's own arrays (the torque history a ring of `d + 1` rows, the
+prediction, the lead), the arithmetic compiled (`_predict_into`, `_correct`); what remains is
+`pin.aba` once per prediction, `pin.integrate`/`pin.difference` on arms with continuous joints,
+and the two arrays handed back.
 """
 
 from __future__ import annotations
 
 import math
-from collections import deque
 
 import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
+from smc_pin._jit import jit
 from smc_pin._validation import as_vector, check_dt
 from smc_pin.controllers.estimator import StateEstimator
 from smc_pin.errors import ConfigurationError
@@ -96,11 +101,18 @@ class StateObserver(StateEstimator):
         self._model = robot.model
         self._data = robot.model.createData()
         self._vector_space = robot.vector_space
+        nq, nv = self.nq, self.nv
         self._q = robot.neutral()
-        self._v = np.zeros(self.nv)
-        self._w = np.zeros(self.nv)
-        # torques commanded, oldest first: [u_{k-1-d}, ..., u_{k-1}] once full
-        self._history: deque[np.ndarray] = deque(maxlen=self.delay_periods + 1)
+        self._v = np.zeros(nv)
+        self._w = np.zeros(nv)
+        # torques commanded, a ring of d + 1 rows: [u_{k-1-d}, ..., u_{k-1}] once full
+        self._history = np.zeros((self.delay_periods + 1, nv))
+        self._count = 0  # torques in the ring (at most d + 1)
+        self._next = 0  # the row the next torque goes to
+        self._zero = np.zeros(nv)  # the torque before the first one commanded
+        self._q_pred, self._v_pred = np.empty(nq), np.empty(nv)
+        self._q_lead, self._v_lead = np.empty(nq), np.empty(nv)
+        self._e, self._dq = np.empty(nv), np.empty(nv)
         self._started = False
 
     @property
@@ -120,25 +132,29 @@ class StateObserver(StateEstimator):
 
     def reset(self) -> None:
         """Forget the state and the torques: the next `update` starts at its measurement."""
-        self._history.clear()
+        self._count = self._next = 0
         self._w[:] = 0.0
         self._started = False
 
     def _applied(self, i: int) -> np.ndarray:
         """The torque acting over period `i` after the last measurement (0: the last one)."""
-        hist = self._history
-        # hist[-1] = u_{k-1}; the one acting over [t_{k-1}, t_k) is u_{k-1-d}
-        j = len(hist) - 1 - self.delay_periods + i
-        return hist[j] if 0 <= j < len(hist) else np.zeros(self.nv)
+        # in the order commanded, j = count − 1 is u_{k−1}; the one acting over
+        # [t_{k−1}, t_k) is u_{k−1−d}
+        j = self._count - 1 - self.delay_periods + i
+        if not 0 <= j < self._count:
+            return self._zero
+        rows = self._history.shape[0]
+        row: np.ndarray = self._history[(self._next - self._count + j) % rows]
+        return row
 
     def _predict(
-        self, q: np.ndarray, v: np.ndarray, u: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
-        T = self.control_dt
-        a = np.asarray(pin.aba(self._model, self._data, q, v, u)) + self._w
-        dq = T * v + (0.5 * T * T) * a
-        q_next = q + dq if self._vector_space else np.asarray(pin.integrate(self._model, q, dq))
-        return q_next, v + T * a
+        self, q: np.ndarray, v: np.ndarray, u: np.ndarray, q_out: np.ndarray, v_out: np.ndarray
+    ) -> None:
+        """One period ahead from `(q, v)` under `u` into `(q_out, v_out)` (they may be `q, v`)."""
+        a = pin.aba(self._model, self._data, q, v, u)
+        _predict_into(q, v, a, self._w, self.control_dt, self._vector_space, self._dq, q_out, v_out)
+        if not self._vector_space:
+            q_out[:] = pin.integrate(self._model, q, self._dq)
 
     def update(self, q: npt.ArrayLike, v: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """`(q̂, v̂)` predicted `lead` seconds past this measurement (see the module docstring).
@@ -152,27 +168,77 @@ class StateObserver(StateEstimator):
         """
         qm = as_vector(q, self.nq, "q")
         vm = as_vector(v, self.nv, "v")
+        q_hat, v_hat = self._q, self._v
         if not self._started:
-            self._q, self._v = qm.copy(), vm.copy()
+            q_hat[:], v_hat[:] = qm, vm
             self._w[:] = 0.0
             self._started = True
         else:
-            T = self.control_dt
-            q_pred, v_pred = self._predict(self._q, self._v, self._applied(0))
-            e = qm - q_pred if self._vector_space else pin.difference(self._model, q_pred, qm)
-            l1, l2, l3 = self.gains
-            self._q = (
-                q_pred + l1 * e
-                if self._vector_space
-                else np.asarray(pin.integrate(self._model, q_pred, l1 * e))
-            )
-            self._v = v_pred + (l2 / T) * e
-            self._w += (l3 / (T * T)) * e
-        q_lead, v_lead = self._q, self._v
+            q_pred, v_pred, e = self._q_pred, self._v_pred, self._e
+            self._predict(q_hat, v_hat, self._applied(0), q_pred, v_pred)
+            if self._vector_space:
+                np.subtract(qm, q_pred, out=e)
+            else:
+                e[:] = pin.difference(self._model, q_pred, qm)
+            _correct(
+                q_pred, v_pred, e, self.gains, self.control_dt, self._vector_space,
+                q_hat, v_hat, self._w,
+            )  # fmt: skip
+            if not self._vector_space:
+                q_hat[:] = pin.integrate(self._model, q_pred, self.gains[0] * e)
+        q_lead, v_lead = self._q_lead, self._v_lead
+        q_lead[:], v_lead[:] = q_hat, v_hat
         for i in range(1, self.delay_periods + 1):
-            q_lead, v_lead = self._predict(q_lead, v_lead, self._applied(i))
-        return q_lead.copy(), v_lead.copy()
+            self._predict(q_lead, v_lead, self._applied(i), q_lead, v_lead)
+        return q_lead.copy(), v_lead.copy()  # the caller's to keep
 
     def commanded(self, u: npt.ArrayLike) -> None:
         """Record the torque `(nv,)` [N·m] commanded this period."""
-        self._history.append(as_vector(u, self.nv, "u").copy())
+        rows = self._history.shape[0]
+        self._history[self._next] = as_vector(u, self.nv, "u")
+        self._next = (self._next + 1) % rows
+        self._count = min(self._count + 1, rows)
+
+
+@jit
+def _predict_into(
+    q: np.ndarray,
+    v: np.ndarray,
+    a_model: np.ndarray,
+    w: np.ndarray,
+    T: float,
+    vector_space: bool,
+    dq: np.ndarray,
+    q_out: np.ndarray,
+    v_out: np.ndarray,
+) -> None:
+    """`a = FD + ŵ`, `dq = T v + ½ T² a`, `v⁺ = v + T a`, and `q⁺ = q + dq` on a vector space."""
+    half_t2 = 0.5 * T * T
+    for j in range(v.shape[0]):
+        a = a_model[j] + w[j]
+        dq[j] = T * v[j] + half_t2 * a
+        v_out[j] = v[j] + T * a
+    if vector_space:
+        for j in range(q.shape[0]):
+            q_out[j] = q[j] + dq[j]
+
+
+@jit
+def _correct(
+    q_pred: np.ndarray,
+    v_pred: np.ndarray,
+    e: np.ndarray,
+    gains: np.ndarray,
+    T: float,
+    vector_space: bool,
+    q_out: np.ndarray,
+    v_out: np.ndarray,
+    w: np.ndarray,
+) -> None:
+    """`q̂ = q̂⁻ + l₁ e` (on a vector space), `v̂ = v̂⁻ + (l₂/T) e`, `ŵ += (l₃/T²) e`."""
+    l1, c2, c3 = gains[0], gains[1] / T, gains[2] / (T * T)
+    for j in range(e.shape[0]):
+        if vector_space:
+            q_out[j] = q_pred[j] + l1 * e[j]
+        v_out[j] = v_pred[j] + c2 * e[j]
+        w[j] = w[j] + c3 * e[j]

@@ -4,11 +4,21 @@ A plant is reset to `(q0, v0)`, then advanced one control period at a time under
 over that period (zero-order hold); in between, its true state and time can be read. Every
 engine speaks Pinocchio's conventions: `q (nq,)` in Pinocchio's joint order (continuous joints
 as `(cos θ, sin θ)`), `v (nv,)` [rad/s or m/s], torques `(nv,)` [N·m or N].
+
+The integration step is fixed (`dt`) or chosen from an error `tolerance` by step doubling: on
+the first `PROBE_PERIODS` periods after a reset, and again every `RECHECK_PERIODS` periods, the
+period is integrated with `n` and with `2n` steps (from `n = 1`, the whole period in one step);
+the difference, scaled by Richardson's factor `2^p / (2^p − 1)` of an order-`p` method, estimates
+the error of an `n`-step period, `max(‖δq‖∞, T·‖δv‖∞)` [rad]. While it exceeds the tolerance `n`
+doubles. The plant keeps the `2n`-step state of a checked period and runs the next periods with
+`n` steps; `n` never decreases before the next reset, so a run's step is the finest any of its
+checks asked for.
 """
 
 from __future__ import annotations
 
 import abc
+import math
 
 import numpy as np
 import numpy.typing as npt
@@ -17,7 +27,16 @@ from smc_pin._validation import as_vector, check_dt
 from smc_pin.errors import ConfigurationError, RobotLoadError
 from smc_pin.robot import Robot
 
-__all__ = ["Plant"]
+__all__ = ["DEFAULT_TOLERANCE", "MAX_SUBSTEPS", "PROBE_PERIODS", "RECHECK_PERIODS", "Plant"]
+
+DEFAULT_TOLERANCE = 1e-9
+"""Default error per control period [rad] of a plant that chooses its own step."""
+PROBE_PERIODS = 3
+"""Periods checked by step doubling after a reset."""
+RECHECK_PERIODS = 100
+"""Periods between two later checks."""
+MAX_SUBSTEPS = 64
+"""The finest step a tolerance may ask for: the period over this many steps."""
 
 
 class Plant(abc.ABC):
@@ -31,14 +50,25 @@ class Plant(abc.ABC):
 
     robot: Robot
     engine: str = "plant"
+    order: int = 1
+    """The order of the engine's integrator (4 for RK4), for the step-doubling estimate."""
 
-    def __init__(self, robot: Robot, dt: float | None) -> None:
+    def __init__(self, robot: Robot, dt: float | None, tolerance: float | None = None) -> None:
         if not isinstance(robot, Robot):
             raise ConfigurationError(f"a plant needs a smc_pin Robot, got {type(robot).__name__}")
+        if dt is not None and tolerance is not None:
+            raise ConfigurationError(
+                "give the plant a fixed step dt or an error tolerance to choose it, not both"
+            )
+        if tolerance is not None and not (math.isfinite(tolerance) and tolerance > 0.0):
+            raise ConfigurationError(f"tolerance must be a positive number [rad], got {tolerance}")
         self.robot = robot
         self._dt = None if dt is None else check_dt(dt, "dt")
+        self._tolerance = None if tolerance is None else float(tolerance)
         self._t = 0.0
         self._period: tuple[float, int, float] | None = None  # the last period's substeps
+        self._n_chosen = 1  # substeps per period the tolerance asked for since the reset
+        self._periods = 0  # periods advanced since the reset
 
     @property
     def nq(self) -> int:
@@ -60,6 +90,11 @@ class Plant(abc.ABC):
         """The integration step [s]; None until the first `advance` when left to the plant."""
         return self._dt
 
+    @property
+    def tolerance(self) -> float | None:
+        """The error per period [rad] the step is chosen from, or None for a fixed step."""
+        return self._tolerance
+
     def _match_joints(self, engine_joints: dict[str, int], engine: str) -> list[int]:
         """The engine's index of each of the robot's joints, in Pinocchio's order, by name.
 
@@ -79,7 +114,9 @@ class Plant(abc.ABC):
     def substeps(self, period: float) -> tuple[int, float]:
         """Integration steps per control `period` [s] and the step [s] that divides it exactly.
 
-        The step defaults to a tenth of the period (fixed at the first call).
+        A fixed step defaults to a tenth of the period (fixed at the first call); with a
+        tolerance, the step the checks since the last reset chose (the whole period before the
+        first `advance`).
 
         Raises:
             ConfigurationError: if the plant's step does not divide `period`.
@@ -88,6 +125,9 @@ class Plant(abc.ABC):
         if last is not None and last[0] == period:  # the same period every control step
             return last[1], last[2]
         period = check_dt(period, "control period")
+        if self._tolerance is not None:
+            self._period = (period, self._n_chosen, period / self._n_chosen)
+            return self._n_chosen, period / self._n_chosen
         if self._dt is None:
             self._dt = period / 10.0
         n = round(period / self._dt)
@@ -116,6 +156,7 @@ class Plant(abc.ABC):
         v = np.zeros(self.nv) if v0 is None else as_vector(v0, self.nv, "v0").copy()
         self._set_state(q, v)
         self._t = 0.0
+        self._n_chosen, self._periods, self._period = 1, 0, None
 
     def advance(self, u: npt.ArrayLike, period: float) -> None:
         """Advance by `period` [s] under the torque `u (nv,)` [N·m], held over the period.
@@ -126,8 +167,43 @@ class Plant(abc.ABC):
         """
         tau = as_vector(u, self.nv, "torque")
         n, h = self.substeps(period)
-        self._advance(tau, n, h)
-        self._t += n * h
+        if self._tolerance is None:
+            self._advance(tau, n, h)
+            self._t += n * h
+            return
+        periods = self._periods
+        self._periods = periods + 1
+        if periods < PROBE_PERIODS or periods % RECHECK_PERIODS == 0:
+            self._choose_substeps(tau, period, self._tolerance)
+        else:
+            self._advance(tau, n, h)
+        self._t += period
+
+    def _choose_substeps(self, u: np.ndarray, period: float, tol: float) -> None:
+        """Step doubling over one period from the chosen substeps (the module's docstring).
+
+        Leaves the plant at the end of the period integrated with the finest step tried.
+        """
+        start = self._snapshot()
+        richardson = 2.0**self.order / (2.0**self.order - 1.0)
+        n = self._n_chosen
+        self._advance(u, n, period / n)
+        q_n, v_n = (x.copy() for x in self.read())
+        while True:
+            self._restore(start)
+            self._advance(u, 2 * n, period / (2 * n))
+            q_2n, v_2n = self.read()
+            err = richardson * max(
+                float(np.max(np.abs(q_2n - q_n))), period * float(np.max(np.abs(v_2n - v_n)))
+            )
+            if err <= tol:
+                break
+            n *= 2
+            if n >= MAX_SUBSTEPS:
+                break
+            q_n, v_n = q_2n.copy(), v_2n.copy()
+        if n != self._n_chosen:
+            self._n_chosen, self._period = n, None
 
     @property
     @abc.abstractmethod
@@ -160,6 +236,14 @@ class Plant(abc.ABC):
     @abc.abstractmethod
     def _advance(self, u: np.ndarray, n: int, h: float) -> None:
         """`n` engine steps of `h` [s] under the checked torque `u (nv,)`, starting at `self.t`."""
+
+    def _snapshot(self) -> object:
+        """The engine's integration state, for `_restore` (plants that take a tolerance)."""
+        raise ConfigurationError(f"the {self.engine} plant has a fixed step only")
+
+    def _restore(self, snapshot: object) -> None:
+        """Put the engine back at a `_snapshot` (plants that take a tolerance)."""
+        raise ConfigurationError(f"the {self.engine} plant has a fixed step only")
 
     def close(self) -> None:  # noqa: B027 - engines without resources need nothing
         """Release the engine's resources (a PyBullet client); the plant is unusable after."""

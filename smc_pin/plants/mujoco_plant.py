@@ -26,7 +26,7 @@ import numpy as np
 import numpy.typing as npt
 
 from smc_pin.errors import ConfigurationError, RobotLoadError, SimulationError
-from smc_pin.plants.base import Plant
+from smc_pin.plants.base import DEFAULT_TOLERANCE, Plant
 from smc_pin.plants.engine_urdf import engine_urdf
 from smc_pin.plants.friction import Friction
 from smc_pin.robot import Robot
@@ -41,7 +41,11 @@ class MujocoPlant(Plant):
 
     Args:
         robot: the plant's model (true parameters); it must come from a URDF file.
-        dt: MuJoCo's timestep [s]; default a tenth of the control period.
+        dt: a fixed MuJoCo timestep [s] (`1e-4` at 1 kHz control is the former default, a
+            tenth of the period); default: chosen from `tolerance` with RK4, a tenth of the
+            control period with MuJoCo's other integrators.
+        tolerance: the error per control period [rad] the timestep is chosen from by step
+            doubling (`Plant`); default `DEFAULT_TOLERANCE` with RK4 when `dt` is not given.
         integrator: `"rk4"` (default), `"implicitfast"`, `"euler"` or `"implicit"`.
         friction: viscous and Coulomb friction, as MuJoCo's joint damping and frictionloss.
         disturbance: `t ↦ d(t)` `(nv,)` [N·m] added to the applied torque, once per MuJoCo
@@ -68,13 +72,16 @@ class MujocoPlant(Plant):
         robot: Robot,
         *,
         dt: float | None = None,
+        tolerance: float | None = None,
         integrator: str = "rk4",
         friction: Friction | None = None,
         disturbance: Callable[[float], npt.ArrayLike] | None = None,
         contacts: bool = False,
         joint_limits: bool = False,
     ) -> None:
-        super().__init__(robot, dt)
+        if dt is None and tolerance is None and integrator == "rk4":
+            tolerance = DEFAULT_TOLERANCE
+        super().__init__(robot, dt, tolerance)
         try:
             import mujoco
         except ImportError as exc:  # pragma: no cover - mujoco is a dependency
@@ -104,6 +111,7 @@ class MujocoPlant(Plant):
         self.model = model
         self.data = mujoco.MjData(model)
         self.integrator = integrator
+        self.order = 4 if integrator == "rk4" else 1
         self.disturbance = disturbance
         self._map_joints()
         self._write_parameters(friction)
@@ -118,6 +126,8 @@ class MujocoPlant(Plant):
             model.opt.timestep = self._dt
         mujoco.mj_setConst(model, self.data)
         self._u = np.zeros(robot.nv)
+        self._state_kind = int(mujoco.mjtState.mjSTATE_INTEGRATION)
+        self._state_size = int(mujoco.mj_stateSize(model, self._state_kind))
 
     # --- construction ----------------------------------------------------------------------
     def _map_joints(self) -> None:
@@ -206,6 +216,14 @@ class MujocoPlant(Plant):
         data.qpos[self._qadr] = angles
         data.qvel[self._dadr] = v[self._pin_v]
         mujoco.mj_forward(self.model, data)
+
+    def _snapshot(self) -> object:
+        state = np.empty(self._state_size)
+        self._mj.mj_getState(self.model, self.data, state, self._state_kind)
+        return state
+
+    def _restore(self, snapshot: object) -> None:
+        self._mj.mj_setState(self.model, self.data, snapshot, self._state_kind)
 
     def _advance(self, u: np.ndarray, n: int, h: float) -> None:
         mujoco, model, data = self._mj, self.model, self.data

@@ -1,8 +1,9 @@
 """`PinocchioPlant`: the arm integrated by Pinocchio's forward dynamics (`pin.aba`).
 
-The plant integrates `M q̈ + C q̇ + g + u_τ = u` (eq. 15) with a fixed step, RK4 or
-semi-implicit Euler, `q` advanced by `pin.integrate` (continuous joints stay on their circle).
-The stage arithmetic is compiled (`_stage`, `_rk4_combine`); the dynamics are `pin.aba`.
+The plant integrates `M q̈ + C q̇ + g + u_τ = u` (eq. 15), RK4 or semi-implicit Euler, with a
+step chosen from an error tolerance (the default with RK4: `Plant`'s step doubling) or a fixed
+one, `q` advanced by `pin.integrate` (continuous joints stay on their circle). The stage
+arithmetic is compiled (`_stage`, `_rk4_combine`); the dynamics are `pin.aba`.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import pinocchio as pin
 
 from smc_pin._jit import jit
 from smc_pin.errors import ConfigurationError
-from smc_pin.plants.base import Plant
+from smc_pin.plants.base import DEFAULT_TOLERANCE, Plant
 from smc_pin.plants.friction import Friction
 from smc_pin.robot import Robot
 
@@ -25,12 +26,16 @@ INTEGRATORS = ("rk4", "semi_implicit_euler")
 
 
 class PinocchioPlant(Plant):
-    """The arm integrated by `pin.aba` with a fixed step: smc_pin's own plant, the default.
+    """The arm integrated by `pin.aba`: smc_pin's own plant, the default.
 
     Args:
         robot: the plant's model (its true parameters: payload, scaled masses, armature).
         integrator: `"rk4"` or `"semi_implicit_euler"`.
-        dt: the integration step [s]; default a tenth of the control period.
+        dt: a fixed integration step [s] (`1e-4` at 1 kHz control is the former default, a
+            tenth of the period); default: chosen from `tolerance` with RK4, a tenth of the
+            control period with semi-implicit Euler (Bullet's integrator, compared at its step).
+        tolerance: the error per control period [rad] the step is chosen from by step
+            doubling (`Plant`); default `DEFAULT_TOLERANCE` with RK4 when `dt` is not given.
         friction: viscous and Coulomb joint friction (eq. 15), unknown to the controller.
         disturbance: `t ↦ d(t)` `(nv,)` [N·m], an additive torque disturbance (eq. 15).
 
@@ -46,13 +51,17 @@ class PinocchioPlant(Plant):
         integrator: str = "rk4",
         dt: float | None = None,
         *,
+        tolerance: float | None = None,
         friction: Friction | None = None,
         disturbance: Callable[[float], npt.ArrayLike] | None = None,
     ) -> None:
-        super().__init__(robot, dt)
+        if dt is None and tolerance is None and integrator == "rk4":
+            tolerance = DEFAULT_TOLERANCE
+        super().__init__(robot, dt, tolerance)
         if integrator not in INTEGRATORS:
             raise ConfigurationError(f"integrator must be one of {INTEGRATORS}, got {integrator!r}")
         self.integrator = integrator
+        self.order = 4 if integrator == "rk4" else 1
         self.model = robot.model
         self.data = robot.model.createData()
         self.disturbance = disturbance
@@ -104,6 +113,12 @@ class PinocchioPlant(Plant):
 
     def _set_state(self, q: np.ndarray, v: np.ndarray) -> None:
         self._q, self._v = q.copy(), v.copy()
+
+    def _snapshot(self) -> object:
+        return self._q, self._v  # each step makes new arrays: these stay as they are
+
+    def _restore(self, snapshot: object) -> None:
+        self._q, self._v = snapshot  # type: ignore[misc]
 
     def _advance(self, u: np.ndarray, n: int, h: float) -> None:
         q, v, t, step = self._q, self._v, self._t, self._step

@@ -1,9 +1,9 @@
 """`simulate`: a controller against a plant with other parameters, at a real control rate.
 
 The plant is any `Plant` (Pinocchio's forward dynamics by default, MuJoCo, PyBullet): it
-integrates `M q̈ + C q̇ + g + u_τ = u` (eq. 15) with a fixed step. The controller is sampled at
-its own period and its torque held (zero-order hold) over the plant steps in between; the
-default plant step is a tenth of the control period. Between the two sits a `SensorModel`
+integrates `M q̈ + C q̇ + g + u_τ = u` (eq. 15) with a step chosen from an error tolerance or
+a fixed one. The controller is sampled at its own period and its torque held (zero-order hold)
+over the plant steps in between. Between the two sits a `SensorModel`
 (what the controller reads, when its torque lands) and, optionally, a `StateEstimator`.
 """
 
@@ -74,8 +74,8 @@ def simulate(
             `t ↦ (x_d, ẋ_d, ẍ_d)` for a Cartesian one (e.g. a `CartesianTrajectory`).
         duration: simulated time [s].
         control_dt: the control period [s] (torque held in between: zero-order hold).
-        plant_dt: with a `Robot`: the integration step [s]; default `control_dt / 10`. It
-            must divide `control_dt`.
+        plant_dt: with a `Robot`: a fixed integration step [s] that divides `control_dt`;
+            default: the plant chooses it from its error tolerance (`PinocchioPlant`).
         integrator: with a `Robot`: `"rk4"` or `"semi_implicit_euler"`.
         q0: initial configuration `(nq,)`; default the joint reference at t = 0 (required
             with a Cartesian controller).
@@ -154,7 +154,7 @@ def simulate(
             f"(nq={robot.nq}, nv={robot.nv})"
         )
     dt = check_dt(control_dt, "control_dt")
-    h = engine.substeps(dt)[1]
+    engine.substeps(dt)  # a fixed step that does not divide the period fails here, not later
     n_steps = round(check_dt(duration, "duration") / dt)
     nq, nv = robot.nq, robot.nv
     if q0 is None and not isinstance(controller, JointController):
@@ -267,6 +267,7 @@ def simulate(
             clipped=activity.clipped.tolist(),
             rate_limited=activity.rate_limited.tolist(),
         )
+    h = engine.substeps(dt)[1]  # a step chosen from a tolerance is known after the run
     return SimulationResult(control_dt=dt, plant_dt=h, info=described, **rec)
 
 
