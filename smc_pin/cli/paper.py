@@ -72,6 +72,14 @@ def _draw(names: tuple[str, ...], out: Path) -> list[Path]:
     return paper_figures({name: SimulationResult.load(out / f"{name}.npz") for name in names}, out)
 
 
+def _write_html(source: Path, html: Path, speed: float) -> Path:
+    """The animation of a saved case (in a worker process, beside the other cases)."""
+    from smc_pin.viz import write_html
+
+    result = SimulationResult.load(source)
+    return write_html(load_robot("su_leung_2link"), result, html, speed=speed)
+
+
 def format_table(metrics: dict[str, dict[str, Any]]) -> str:
     """A plain-text table of the metrics of each case."""
 
@@ -105,6 +113,10 @@ def run(args: argparse.Namespace) -> int:
     # figures are tasks of their own, queued as each case ends: the workers stay busy until
     # the last figure (a case's run and its figures in one task left one worker idle)
     drawings = [(name,) for name in names] + [("robust", "plain_friction")]
+    shown = "nominal" if "nominal" in names else names[0]
+    html_path = out / "paper.html"
+    html: Path | None = None
+    html_task = None  # with workers, the animation is a task of its own too
     try:
         if jobs == 1:
             for item in work:
@@ -122,19 +134,26 @@ def run(args: argparse.Namespace) -> int:
                     name, result = done.result()
                     results[name] = result
                     bar.update(1)
+                    if name == shown and not args.no_html:
+                        html_task = pool.submit(
+                            _write_html, out / f"{name}.npz", html_path, float(args.speed)
+                        )
                     for group in drawings:
                         if name in group and set(group) <= set(results):
                             drawn.append(pool.submit(_draw, group, out))
                 for future in drawn:
                     figures += future.result()
+                if html_task is not None:
+                    html = html_task.result()
     finally:
         bar.close()
     results = {name: results[name] for name in names}  # in the order of the cases
     t_after = min(5.0, 0.5 * float(args.duration))  # shorter runs (CI) use their second half
     metrics = {name: paper_metrics(results[name], t_after) for name in names}
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
-    shown = "nominal" if "nominal" in results else names[0]
-    html = show_run(args, load_robot("su_leung_2link"), results[shown], out / "paper.html")
+    viewer_args = argparse.Namespace(**dict(vars(args), no_html=args.no_html or html is not None))
+    written = show_run(viewer_args, load_robot("su_leung_2link"), results[shown], html_path)
+    html = written if html is None else html
     print(format_table(metrics))
     print(
         f"\nwrote {out / 'metrics.json'}, {len(results)} .npz and {len(figures)} figures to {out}/ "

@@ -2,8 +2,9 @@
 
 The plant integrates `M q̈ + C q̇ + g + u_τ = u` (eq. 15), RK4 or semi-implicit Euler, with a
 step chosen from an error tolerance (the default with RK4: `Plant`'s step doubling) or a fixed
-one, `q` advanced by `pin.integrate` (continuous joints stay on their circle). The stage
-arithmetic is compiled (`_stage`, `_rk4_combine`); the dynamics are `pin.aba`.
+one, `q` advanced by `pin.integrate` (continuous joints stay on their circle). An RK4 step
+runs in the plant's work arrays: per stage one compiled call (`_stage`) and one `pin.aba`, then
+the weighted sums (`_rk4_combine`); a period of `n` steps copies its state in and out once.
 """
 
 from __future__ import annotations
@@ -67,21 +68,24 @@ class PinocchioPlant(Plant):
         self.disturbance = disturbance
         self.friction = friction
         nv = robot.nv
-        # one work array for the stage kernel, rows named by the _W_* constants
+        # one work array for the RK4 kernels, rows named by the _W_* constants; q-sized rows
+        # (the step's start and the stage's configuration) in a second one
         self._work = np.zeros((_W_ROWS, nv))
-        self._vel = self._work[_W_VEL : _W_VEL + 4]  # v1 = v, v2..v4
-        self._dq = self._work[_W_DQ]
-        self._tau = self._work[_W_TAU]
+        self._qw = np.zeros((2, robot.nq))
+        self._vel = [self._work[_W_VEL + i] for i in range(4)]  # v1 = v, v2..v4
+        self._dq, self._tau, self._u = self._work[_W_DQ], self._work[_W_TAU], self._work[_W_U]
+        self._q_start, self._q_stage = self._qw[0], self._qw[1]
         # viscous and Coulomb coefficients, resolved once (acceleration runs 4× per RK4 step)
         self._has_friction = friction is not None
         if friction is not None:
             self._work[_W_VISCOUS], self._work[_W_COULOMB] = friction.coefficients(nv)
-        self._q_stage = np.empty(robot.nq)
         self._no_acc = np.zeros(nv)
         self.vector_space = robot.vector_space  # q ⊕ dq = q + dq exactly
+        self._flags = (_FRICTION if self._has_friction else 0) | (
+            _VECTOR_SPACE if self.vector_space else 0
+        )
         self._q = robot.neutral()
         self._v = np.zeros(nv)
-        self._step = self.rk4 if integrator == "rk4" else self.semi_implicit_euler
 
     @property
     def q(self) -> np.ndarray:
@@ -121,10 +125,39 @@ class PinocchioPlant(Plant):
         self._q, self._v = snapshot  # type: ignore[misc]
 
     def _advance(self, u: np.ndarray, n: int, h: float) -> None:
-        q, v, t, step = self._q, self._v, self._t, self._step
+        if self.integrator != "rk4":
+            q, v, t = self._q, self._v, self._t
+            for j in range(n):
+                q, v = self.semi_implicit_euler(t + j * h, q, v, u, h)
+            self._q, self._v = q, v
+            return
+        self._u[:], self._vel[0][:], self._q_start[:] = u, self._v, self._q
         for j in range(n):
-            q, v = step(t + j * h, q, v, u, h)
-        self._q, self._v = q, v
+            self._rk4_in_place(self._t + j * h, h)
+        self._q, self._v = self._q_start.copy(), self._vel[0].copy()
+
+    def _rk4_in_place(self, t: float, h: float) -> None:
+        """One RK4 step of `h` [s] from the work arrays' `(q, v)` under their torque, in place.
+
+        Per stage one kernel call (the previous stage's q̈ stored, this stage's velocity,
+        configuration and torque) and one `pin.aba`; then the weighted sums, which leave
+        `(q_next, v_next)` where the step started.
+        """
+        model, data, work, qw, flags = self.model, self.data, self._work, self._qw, self._flags
+        vel, tau, q_stage = self._vel, self._tau, self._q_stage
+        vector_space, disturbance = self.vector_space, self.disturbance
+        a = self._no_acc  # the previous stage's q̈, stored by the next kernel call
+        for i, c in ((0, 0.0), (1, 0.5 * h), (2, 0.5 * h), (3, h)):
+            # a_{i-1} stored, v_i = v + c a_{i-1}, q_i = q ⊕ c v_{i-1}, tau = u − friction(v_i)
+            _stage(a, work, qw, i, c, flags)
+            if not vector_space:
+                q_stage[:] = pin.integrate(model, self._q_start, self._dq)
+            if disturbance is not None:
+                np.subtract(tau, disturbance(t + c), out=tau)
+            a = pin.aba(model, data, q_stage, vel[i], tau)
+        _rk4_combine(a, work, qw, h, flags)  # a4 stored, the weighted sums, the step taken
+        if not vector_space:
+            self._q_start[:] = pin.integrate(model, self._q_start, self._dq)
 
     def _acceleration_into(
         self, t: float, q: np.ndarray, v: np.ndarray, u: np.ndarray, out: np.ndarray
@@ -154,22 +187,9 @@ class PinocchioPlant(Plant):
         self, t: float, q: np.ndarray, v: np.ndarray, u: np.ndarray, h: float
     ) -> tuple[np.ndarray, np.ndarray]:
         """One RK4 step of `h` [s] on (q, v), `q` through `pin.integrate`; new arrays."""
-        vel, dq, q_stage, tau = self._vel, self._dq, self._q_stage, self._tau
-        model, data, work = self.model, self.data, self._work
-        has_friction, vector_space = self._has_friction, self.vector_space
-        disturbance = self.disturbance
-        a = self._no_acc  # the previous stage's q̈, stored by the next kernel call
-        for i, c in ((0, 0.0), (1, 0.5 * h), (2, 0.5 * h), (3, h)):
-            # a_{i-1} stored, v_i = v + c a_{i-1}, q_i = q ⊕ c v_{i-1}, tau = u − friction(v_i)
-            _stage(q, v, u, a, work, q_stage, i, c, has_friction, vector_space)
-            if not vector_space:
-                q_stage[:] = pin.integrate(model, q, dq)
-            if disturbance is not None:
-                np.subtract(tau, disturbance(t + c), out=tau)
-            a = pin.aba(model, data, q_stage, vel[i], tau)
-        v_next = np.empty(self.nv)
-        _rk4_combine(v, a, work, h, v_next)  # a4 stored, then the weighted sums
-        return self._integrate_into(q, dq, np.empty_like(q)), v_next
+        self._u[:], self._vel[0][:], self._q_start[:] = u, v, q
+        self._rk4_in_place(t, h)
+        return self._q_start.copy(), self._vel[0].copy()
 
     def semi_implicit_euler(
         self, t: float, q: np.ndarray, v: np.ndarray, u: np.ndarray, h: float
@@ -180,8 +200,10 @@ class PinocchioPlant(Plant):
 
 
 # rows of the plant's work array
-_W_ACC, _W_VEL, _W_DQ, _W_TAU, _W_VISCOUS, _W_COULOMB = 0, 4, 8, 9, 10, 11
-_W_ROWS = 12
+_W_ACC, _W_VEL, _W_DQ, _W_TAU, _W_VISCOUS, _W_COULOMB, _W_U = 0, 4, 8, 9, 10, 11, 12
+_W_ROWS = 13
+# the kernels' flags
+_FRICTION, _VECTOR_SPACE = 1, 2
 
 
 @jit
@@ -197,45 +219,40 @@ def _net_torque(
 
 @jit
 def _stage(
-    q: np.ndarray,
-    v: np.ndarray,
-    u: np.ndarray,
-    a_prev: np.ndarray,
-    work: np.ndarray,
-    q_stage: np.ndarray,
-    i: int,
-    c: float,
-    has_friction: bool,
-    vector_space: bool,
+    a_prev: np.ndarray, work: np.ndarray, qw: np.ndarray, i: int, c: float, flags: int
 ) -> None:
     """RK4 stage `i`: store `a_{i−1}`, then `v_i = v + c a_{i−1}`, `dq = c v_{i−1}`, the torque.
 
-    `q_i = q + dq` on a vector space; `tau = u − (F_v v_i + F_c sgn(v_i))` (eq. 15).
+    `v = v_1` is the work array's first velocity row and `q` the first row of `qw`; on a vector
+    space `q_i = q + dq` into the second; `tau = u − (F_v v_i + F_c sgn(v_i))` (eq. 15).
     """
     vel, acc = work[_W_VEL : _W_VEL + 4], work[_W_ACC : _W_ACC + 4]
-    dq = work[_W_DQ]
+    dq, v = work[_W_DQ], work[_W_VEL]
     for j in range(v.shape[0]):
         if i == 0:
-            vel[0, j] = v[j]
             dq[j] = 0.0
         else:
             acc[i - 1, j] = a_prev[j]
             vel[i, j] = v[j] + c * a_prev[j]
             dq[j] = c * vel[i - 1, j]
-    _net_torque(u, vel[i], work, has_friction, work[_W_TAU])
-    if vector_space:
-        for j in range(q.shape[0]):
-            q_stage[j] = q[j] + dq[j]
+    _net_torque(work[_W_U], vel[i], work, flags & _FRICTION != 0, work[_W_TAU])
+    if flags & _VECTOR_SPACE:
+        for j in range(qw.shape[1]):
+            qw[1, j] = qw[0, j] + dq[j]
 
 
 @jit
-def _rk4_combine(
-    v: np.ndarray, a4: np.ndarray, work: np.ndarray, h: float, v_next: np.ndarray
-) -> None:
-    """`dq = h/6 (v1 + 2 v2 + 2 v3 + v4)`, `v_next = v + h/6 (a1 + 2 a2 + 2 a3 + a4)`."""
+def _rk4_combine(a4: np.ndarray, work: np.ndarray, qw: np.ndarray, h: float, flags: int) -> None:
+    """`dq = h/6 (v1 + 2 v2 + 2 v3 + v4)`, `v ← v + h/6 (a1 + 2 a2 + 2 a3 + a4)`, `q ← q + dq`.
+
+    `v` is the first velocity row (it becomes `v_next`); `q ← q + dq` on a vector space only.
+    """
     vel, acc, dq = work[_W_VEL : _W_VEL + 4], work[_W_ACC : _W_ACC + 4], work[_W_DQ]
     w = h / 6.0
-    for j in range(v.shape[0]):
+    for j in range(a4.shape[0]):
         acc[3, j] = a4[j]
         dq[j] = w * (vel[0, j] + 2.0 * vel[1, j] + 2.0 * vel[2, j] + vel[3, j])
-        v_next[j] = v[j] + w * (acc[0, j] + 2.0 * acc[1, j] + 2.0 * acc[2, j] + acc[3, j])
+        vel[0, j] = vel[0, j] + w * (acc[0, j] + 2.0 * acc[1, j] + 2.0 * acc[2, j] + acc[3, j])
+    if flags & _VECTOR_SPACE:
+        for j in range(qw.shape[1]):
+            qw[0, j] = qw[0, j] + dq[j]

@@ -4,6 +4,7 @@ from smc_pin.plots.campaign import CAMPAIGN_FIGURES, campaign_figures
 from smc_pin.plots.cartesian import desired_positions, plot_task_run
 from smc_pin.plots.joint import (
     PAPER_FIGURES,
+    envelope,
     paper_figures,
     plot_comparison,
     plot_joint_signal,
@@ -17,6 +18,7 @@ __all__ = [
     "TUNING_FIGURES",
     "campaign_figures",
     "desired_positions",
+    "envelope",
     "paper_figures",
     "plot_comparison",
     "plot_joint_signal",

@@ -1,6 +1,9 @@
 """Figures of joint-space runs: tracking errors, sliding variables, torques, bound estimates.
 
 Figures are drawn on `matplotlib.figure.Figure` objects (no pyplot state, no display needed).
+Long runs are drawn through `envelope`: a line of 100,000 chattering samples costs Agg as much
+as all the rest of a figure, and at a figure's width its pixels are those of the first, lowest,
+highest and last samples of each of a few thousand time bins.
 """
 
 from __future__ import annotations
@@ -13,7 +16,17 @@ from matplotlib.figure import Figure
 
 from smc_pin.simulation import SimulationResult
 
-__all__ = ["PAPER_FIGURES", "paper_figures", "plot_comparison", "plot_joint_signal", "plot_run"]
+__all__ = [
+    "PAPER_FIGURES",
+    "envelope",
+    "paper_figures",
+    "plot_comparison",
+    "plot_joint_signal",
+    "plot_run",
+]
+
+ENVELOPE_BINS = 2000
+"""Time bins a drawn line keeps four samples of (far more than a figure's pixel columns)."""
 
 _SIGNALS = {
     "q_error": ("tracking error", "deg", True),
@@ -38,6 +51,35 @@ PAPER_FIGURES: dict[int, tuple[str, str, int, str]] = {
     14: ("boundary", "u", 0, "Fig. 14: torque at joint one with boundary layer"),
     15: ("boundary", "u", 1, "Fig. 15: torque at joint two with boundary layer"),
 }
+
+
+def envelope(
+    t: np.ndarray, y: np.ndarray, bins: int = ENVELOPE_BINS
+) -> tuple[np.ndarray, np.ndarray]:
+    """The samples of `y (N,)` over `t (N,)` a line drawn at a figure's width shows.
+
+    Per bin of `N // bins` consecutive samples: the first, the lowest, the highest and the
+    last, in time order (and every sample after the last whole bin). Shorter series, under
+    four samples a bin, come back whole.
+    """
+    n = len(t)
+    width = n // bins
+    if width < 4:
+        return t, y
+    whole = bins * width
+    rows = y[:whole].reshape(bins, width)
+    first = np.arange(bins) * width
+    kept = np.concatenate(
+        [
+            first,
+            first + np.argmin(rows, axis=1),
+            first + np.argmax(rows, axis=1),
+            first + width - 1,
+            np.arange(whole, n),
+        ]
+    )
+    kept = np.unique(kept)  # sorted: time order
+    return t[kept], y[kept]
 
 
 def _series(result: SimulationResult, signal: str) -> tuple[np.ndarray, str, str]:
@@ -72,13 +114,13 @@ def plot_joint_signal(
     # fixed margins: a constrained layout costs as much again as the drawing itself
     fig.subplots_adjust(left=0.12, right=0.97, bottom=0.14, top=0.91)
     ax = fig.add_subplot()
-    ax.plot(result.t, data[:, joint], lw=0.8)
+    ax.plot(*envelope(result.t, data[:, joint]), lw=0.8)
     ax.set(xlabel="t [s]", ylabel=f"{label} [{unit}]", title=title)
     ax.grid(alpha=0.3)
     if inset_after is not None and result.t[-1] > inset_after:
         mask = result.t >= inset_after
         inset = ax.inset_axes((0.55, 0.5, 0.42, 0.42))
-        inset.plot(result.t[mask], data[mask, joint], lw=0.6, color="C1")
+        inset.plot(*envelope(result.t[mask], data[mask, joint]), lw=0.6, color="C1")
         inset.set_title(f"t ≥ {inset_after:g} s", fontsize=7)
         inset.tick_params(labelsize=6)
         inset.grid(alpha=0.3)
@@ -126,7 +168,7 @@ def plot_comparison(runs: Mapping[str, SimulationResult], path: str | Path, titl
     axes = fig.subplots(nv, 1, sharex=True, squeeze=False)[:, 0]
     for label, run in runs.items():
         for j, ax in enumerate(axes):
-            ax.plot(run.t, np.degrees(run.q_error[:, j]), lw=0.8, label=label)
+            ax.plot(*envelope(run.t, np.degrees(run.q_error[:, j])), lw=0.8, label=label)
     for j, ax in enumerate(axes):
         ax.set(ylabel=f"joint {j + 1} error [deg]")
         ax.grid(alpha=0.3)
@@ -165,7 +207,7 @@ def plot_run(
         fig = Figure(figsize=(7.0, 4.0), layout="constrained")
         ax = fig.add_subplot()
         for j in range(nv):
-            ax.plot(result.t, data[:, j], lw=0.8, label=names[j])
+            ax.plot(*envelope(result.t, data[:, j]), lw=0.8, label=names[j])
         ax.set(xlabel="t [s]", ylabel=f"{label} [{unit}]", title=f"{prefix}: {label}")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, ncol=2)
