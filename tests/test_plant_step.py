@@ -14,7 +14,14 @@ import pinocchio as pin
 import pytest
 
 from smc_pin import ConfigurationError, JointSMC
-from smc_pin.plants import DEFAULT_TOLERANCE, MujocoPlant, PinocchioPlant, make_plant
+from smc_pin.plants import (
+    DEFAULT_TOLERANCE,
+    MAX_SUBSTEPS,
+    Friction,
+    MujocoPlant,
+    PinocchioPlant,
+    make_plant,
+)
 from smc_pin.regressor import PaperRegressor
 from smc_pin.simulation import simulate, tracking_metrics
 from smc_pin.simulation.tracking import payload_past_last_joint
@@ -138,3 +145,21 @@ def test_tolerance_options_are_checked():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert make_plant(robot, "mujoco", tolerance=1e-8).tolerance == 1e-8
+
+
+def test_a_kink_from_coulomb_friction_does_not_drive_the_step_to_its_floor():
+    robot = cached_robot("su_leung_2link")
+    friction = Friction(viscous=0.0, coulomb=2.0)  # sgn(v): the dynamics kink at reversals
+    chosen = PinocchioPlant(robot, tolerance=1e-14, friction=friction)
+    floor = PinocchioPlant(robot, dt=1e-2 / MAX_SUBSTEPS, friction=friction)
+    reference = PinocchioPlant(robot, dt=1e-6, friction=friction)
+    plants = (chosen, floor, reference)
+    for plant in plants:  # joint 2 comes to rest and sticks within the first periods
+        plant.reset(np.array([-1.2, 0.9]), np.array([0.3, -0.2]))
+    for k in range(3):
+        for plant in plants:
+            plant.advance(np.full(2, 3.0 * math.sin(k)), 1e-2)
+    assert 4 <= chosen.substeps(1e-2)[0] < MAX_SUBSTEPS  # refined, but not to the floor
+    gap, floor_gap = (np.abs(p.q - reference.q).max() for p in (chosen, floor))
+    assert floor_gap > 1e-7  # the kink costs the finest step too...
+    assert gap <= 1.01 * floor_gap  # ...as much as the step chosen

@@ -230,7 +230,8 @@ def headline(report: Mapping[str, Any]) -> dict[str, Any]:
         add("rtf_min", min(rtf), f"{min(rtf):.2f}", None, "slowest run")
         add("rtf_max", max(rtf), f"{max(rtf):.2f}", None, "fastest run")
         cond("rtf_runs", len(rtf), "runs of the real-time factor")
-        cond("plant_khz", 10.0, "plant integration rate [kHz]")
+        plant_dt = report.get("simulator_plant_dt", 1e-4)  # reports before the chosen step
+        cond("plant_khz", round(1e-3 / plant_dt, 6), "plant integration rate [kHz]")
     targets = report["targets"]
     cond("targets_met", sum(1 for t in targets if t["met"]), "timing targets met")
     cond("targets_total", len(targets), "timing targets")

@@ -125,7 +125,7 @@ class _Case:
     duration: float
     t_after: float
     dt: float = 1e-3
-    plant_dt: float | None = None
+    plant_dt: float = 1e-4  # RK4 at 10 kHz: the rows stay comparable across versions
 
 
 def quality_cases(quick: bool) -> list[_Case]:

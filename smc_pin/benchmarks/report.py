@@ -18,10 +18,21 @@ from matplotlib.figure import Figure
 from smc_pin._version import __version__
 from smc_pin.benchmarks.headline import AUTO_ARMS, fmt3, headline
 from smc_pin.benchmarks.quality import CONTROLLER_GAINS, QualityRow, run_quality
+from smc_pin.benchmarks.speed import (
+    AccuracyRow,
+    SpeedRow,
+    ThroughputRow,
+    campaign_throughput,
+    simulate_profile,
+    simulate_speed,
+    speed_targets,
+    step_accuracy,
+)
 from smc_pin.benchmarks.timing import (
     TimingRow,
     paper_command_runs,
     serial_chain,
+    simulator_plant_dt,
     simulator_real_time_factor,
     time_robot,
     timing_targets,
@@ -55,7 +66,10 @@ def machine_description() -> str:
 
 
 def run_bench(
-    out_dir: str | Path, quick: bool = False, log: Callable[[str], None] = print
+    out_dir: str | Path,
+    quick: bool = False,
+    log: Callable[[str], None] = print,
+    baseline: str | Path | None = None,
 ) -> dict[str, Any]:
     """Run the quality and timing benchmarks; write `bench.json`, `benchmarks.md`, figures.
 
@@ -68,6 +82,8 @@ def run_bench(
         out_dir: the folder to write to (`docs` regenerates docs/benchmarks.md).
         quick: a short smoke run (CI).
         log: progress messages.
+        baseline: a source tree of another commit (e.g. a `git worktree` of it): the campaign
+            throughput is measured there too, side by side (full runs only).
     """
     out = Path(out_dir)
     (out / "img").mkdir(parents=True, exist_ok=True)
@@ -83,6 +99,7 @@ def run_bench(
         timing += time_robot(serial_chain(n), repeats)
     log("timing: simulator real-time factor")
     rtf = simulator_real_time_factor(0.5 if quick else 2.0, runs=2 if quick else 5)
+    speed = _speed_runs(quick, log, baseline)
     paper: dict[str, Any] | None = None
     if not quick:
         log("timing: smc-pin paper, 3 runs")
@@ -97,6 +114,7 @@ def run_bench(
         "timing": [t.as_dict() for t in timing],
         "simulator_real_time_factor": statistics.median(rtf),
         "simulator_real_time_factor_runs": rtf,
+        "simulator_plant_dt": simulator_plant_dt(),
         "paper_all_wall_s": None if paper is None else statistics.median(paper["wall_s"]),
         "paper": paper,
         "targets": [],
@@ -105,6 +123,13 @@ def run_bench(
     if not quick:
         report.update(_readme_runs(log))
     report["targets"] = timing_targets(timing, report["paper_all_wall_s"])
+    report.update(speed)
+    report["speed_targets"] = speed_targets(
+        [SpeedRow(**r) for r in speed["speed"]],
+        [AccuracyRow(**r) for r in speed["step_accuracy"]],
+        [ThroughputRow(**r) for r in speed["campaign_throughput"]],
+        report["paper_all_wall_s"],
+    )
     report["elapsed_s"] = time.perf_counter() - start
     (out / "bench.json").write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
     write_headline(report, out)
@@ -113,6 +138,33 @@ def run_bench(
         _markdown(report, rows, timing, figures, out), encoding="utf-8"
     )
     return report
+
+
+def _speed_runs(
+    quick: bool, log: Callable[[str], None], baseline: str | Path | None
+) -> dict[str, Any]:
+    """The rows of `smc_pin.benchmarks.speed`, JSON-friendly."""
+    log("speed: simulate and MujocoPlant against their bare loops")
+    duration, rounds = (0.5, 1) if quick else (4.0, 3)
+    rows = [simulate_speed("ur5", engine, duration, rounds) for engine in ("pinocchio", "mujoco")]
+    log("speed: the chosen plant step against RK4 at 10 kHz")
+    if quick:
+        accuracy = step_accuracy(("ur5",), ("pinocchio",), ("exact",), 1.0, 1.0)
+    else:
+        accuracy = step_accuracy()
+    log("speed: a profile of simulate")
+    profile = simulate_profile(duration=0.5 if quick else 2.0)
+    throughput = []
+    if not quick:
+        log("speed: campaign episodes per core-second, campaigns/scaling.toml")
+        spec = Path(__file__).resolve().parents[2] / "campaigns" / "scaling.toml"
+        throughput = campaign_throughput(spec, baseline, rounds=1, label="commit before")
+    return {
+        "speed": [r._asdict() for r in rows],
+        "step_accuracy": [r._asdict() for r in accuracy],
+        "simulate_profile": [r._asdict() for r in profile],
+        "campaign_throughput": [r._asdict() for r in throughput],
+    }
 
 
 def write_headline(report: dict[str, Any], out_dir: str | Path) -> Path:
@@ -261,9 +313,11 @@ def _markdown(
             f"| {t.ratio:.2f} |"
         )
     rtf = report["simulator_real_time_factor_runs"]
+    plant_khz = 1e-3 / report["simulator_plant_dt"]
     lines += [
         "",
-        f"Simulator real-time factor (ur5, JointSMC.auto, 1 kHz control, RK4 at 10 kHz): "
+        f"Simulator real-time factor (ur5, JointSMC.auto, 1 kHz control, the default plant: "
+        f"RK4, its step chosen from the tolerance, {plant_khz:g} kHz here): "
         f"{statistics.median(rtf):.2f} (median of {len(rtf)} runs, "
         f"{min(rtf):.2f}–{max(rtf):.2f}).",
     ]
@@ -274,6 +328,90 @@ def _markdown(
             f"{statistics.median(walls):.1f} s (median of {len(walls)} runs in fresh processes, "
             f"{min(walls):.1f}–{max(walls):.1f} s)."
         )
+    lines += _speed_markdown(report)
     lines += ["", "## Figures", ""]
     lines += [f"![{p.stem}]({p.relative_to(out).as_posix()})" for p in figures]
     return "\n".join(lines) + "\n"
+
+
+def _speed_markdown(report: dict[str, Any]) -> list[str]:
+    """The speed section: targets, bare loops, the chosen step, the profile, throughput."""
+    lines = [
+        "",
+        "## Speed: simulate, the plants, campaigns",
+        "",
+        "`smc_pin.benchmarks.speed`. Ratios in one process, interleaved rounds, best round each "
+        "(the machine may be shared with other work: absolute times are noisy, ratios less so). "
+        "Scenario: the joint scenario of `smc-pin validate` on ur5 (sinusoids of 0.4 rad at "
+        "0.25 Hz from a 0.1 rad error, an unknown 2 kg past the last joint), `JointSMC.auto`, "
+        "1 kHz control. The bare loops are written in the benchmark with the same controller: "
+        "RK4 at 10 kHz on `pin.aba` in plain numpy; `mj_step(model, data, nstep=10)` at a "
+        "1e-4 s timestep. `simulate` and `MujocoPlant` run their defaults: the plant's step "
+        "chosen from an error tolerance per period (`smc_pin.plants.DEFAULT_TOLERANCE`) by step "
+        "doubling on the first periods, rechecked every 100.",
+        "",
+        "| target | measured | met |",
+        "| --- | --- | --- |",
+    ]
+    lines += [
+        f"| {t['target']} | {t['measured']} | {'yes' if t['met'] else 'no'} |"
+        for t in report["speed_targets"]
+    ]
+    lines += [
+        "",
+        "| engine | simulated [s] | simulate [s] | bare loop [s] | speed-up | plant step [s] "
+        "| RMS simulate [deg] | RMS bare loop [deg] | RMS difference |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for r in report["speed"]:
+        lines.append(
+            f"| {r['engine']} | {r['duration']:g} | {r['simulate_s']:.2f} | {r['loop_s']:.2f} | "
+            f"{r['speedup']:.2f}x | {r['plant_dt']:g} | {r['rms_simulate_deg']:.5f} | "
+            f"{r['rms_loop_deg']:.5f} | {100 * r['rms_rel']:+.4f} % |"
+        )
+    lines += [
+        "",
+        "The chosen step against RK4 at 10 kHz (worst-joint RMS over the second half; every "
+        "arm of `smc-pin validate`, the SMC with bound estimation, 6 s; the paper arm's "
+        "discontinuous law (8)–(10) with the paper's gains, sampled at 1 kHz, 10 s; at the "
+        "paper's own 1e-4 s control period the chosen step is the period, as before):",
+        "",
+        "| case | chosen step [s] | RMS 10 kHz [deg] | RMS chosen [deg] | difference | speed-up |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for a in report["step_accuracy"]:
+        lines.append(
+            f"| {a['case']} | {a['plant_dt']:g} | {a['rms_fixed_deg']:.5f} | "
+            f"{a['rms_chosen_deg']:.5f} | {100 * a['rms_rel']:+.4f} % | {a['speedup']:.2f}x |"
+        )
+    lines += [
+        "",
+        "Profile of `simulate` (cProfile, own time per function; `pin.aba` and the other "
+        "Pinocchio calls are counted in their caller's own time; the profiler inflates every "
+        "time alike):",
+        "",
+        "| plant | function | calls per period | µs per period | share |",
+        "| --- | --- | --- | --- | --- |",
+    ]
+    for p in report["simulate_profile"]:
+        lines.append(
+            f"| {p['plant']} | `{p['function']}` | {p['calls']:.1f} | {p['us_per_period']:.1f} "
+            f"| {100 * p['share']:.1f} % |"
+        )
+    if report["campaign_throughput"]:
+        lines += [
+            "",
+            "Campaign throughput, `campaigns/scaling.toml` (100 episodes of 1 s, panda, the "
+            "Pinocchio and MuJoCo plants), each tree in a fresh process running every episode "
+            "one after the other (CPU time of that process; the first episode, which loads "
+            "the robot and the compiled kernels, not counted):",
+            "",
+            "| tree | episodes | CPU [s] | episodes per core-second | mean RMS [deg] |",
+            "| --- | --- | --- | --- | --- |",
+        ]
+        for c in report["campaign_throughput"]:
+            lines.append(
+                f"| {c['source']} | {c['episodes']} | {c['cpu_s']:.1f} | "
+                f"{c['episodes_per_core_s']:.2f} | {c['mean_rms_deg']:.4f} |"
+            )
+    return lines

@@ -14,6 +14,8 @@ sinusoids of 0.4 rad at 0.25 Hz about the middle of the ranges from a 0.1 rad er
 - `step_accuracy`: the worst-joint RMS with the chosen step against RK4 at 10 kHz, on every
   arm of `smc-pin validate`, both engines, exact and realistic sensing (the SMC with bound
   estimation), and the paper arm's discontinuous law (8)–(10) sampled at 1 kHz.
+- `simulate_profile`: where a period's time goes (cProfile, own time per function) in
+  `simulate` on ur5, on the former fixed 10 kHz plant and on the default one.
 - `campaign_throughput`: episodes of a campaign spec per core-second (episodes ÷ the CPU time
   of the process that runs them one after the other), here and, given a source tree of another
   commit, there, in alternating fresh processes.
@@ -52,9 +54,11 @@ from smc_pin.trajectories import PaperTrajectory, SinusoidTrajectory
 __all__ = [
     "SPEED_TARGETS",
     "AccuracyRow",
+    "ProfileRow",
     "SpeedRow",
     "ThroughputRow",
     "campaign_throughput",
+    "simulate_profile",
     "simulate_speed",
     "speed_targets",
     "step_accuracy",
@@ -134,6 +138,24 @@ class ThroughputRow(NamedTuple):
     cpu_s: float
     episodes_per_core_s: float
     mean_rms_deg: float
+
+
+class ProfileRow(NamedTuple):
+    """One function's own time in a profiled `simulate` run.
+
+    Attributes:
+        plant: `"RK4 at 10 kHz"` or `"chosen step"`.
+        function: `file:line(name)` or a built-in's name.
+        calls: calls per control period.
+        us_per_period: own time per control period [µs] (under the profiler: inflated alike).
+        share: share of the run's profiled time.
+    """
+
+    plant: str
+    function: str
+    calls: float
+    us_per_period: float
+    share: float
 
 
 def _scenario(robot: Robot) -> tuple[SinusoidTrajectory, np.ndarray, np.ndarray, Robot]:
@@ -250,6 +272,37 @@ def simulate_speed(
         robot_name, engine, duration, sim, loop, loop / sim, plant_dt, rms["simulate"],
         rms["loop"], rms["simulate"] / rms["loop"] - 1.0, duration / sim,
     )  # fmt: skip
+
+
+def simulate_profile(
+    robot_name: str = "ur5", duration: float = 1.0, top: int = 8
+) -> list[ProfileRow]:
+    """The `top` functions by own time in `simulate` (cProfile), fixed 10 kHz and chosen step."""
+    import cProfile
+    import pstats
+
+    robot = load_robot(robot_name, load_geometry=False)
+    reference, q_ref, q0, plant_robot = _scenario(robot)
+    reg = SlotineLiRegressor(robot, "base")
+    periods = round(duration / _DT)
+    rows: list[ProfileRow] = []
+    for label, dt in (("RK4 at 10 kHz", _DT / _BARE_SUBSTEPS), ("chosen step", None)):
+        plant = make_plant(plant_robot, "pinocchio", dt=dt)
+        controller = JointSMC.auto(reg, _DT, q_ref=q_ref)
+        simulate(plant, controller, reference, 0.05, q0=q0, progress=False)  # compiled, loaded
+        profiler = cProfile.Profile()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            profiler.runcall(
+                simulate, plant, controller, reference, duration, q0=q0, progress=False
+            )
+        stats: dict[Any, Any] = pstats.Stats(profiler).stats  # type: ignore[attr-defined]
+        total = sum(entry[2] for entry in stats.values())
+        ranked = sorted(stats.items(), key=lambda kv: kv[1][2], reverse=True)[:top]
+        for (path, line, name), (_, calls, own, _, _) in ranked:
+            where = name if path == "~" else f"{Path(path).name}:{line}({name})"
+            rows.append(ProfileRow(label, where, calls / periods, 1e6 * own / periods, own / total))
+    return rows
 
 
 def _compare(case: str, run: Callable[[float | None], Any], t_start: float) -> AccuracyRow:

@@ -28,6 +28,7 @@ from smc_pin.controllers import (
 )
 from smc_pin.regressor import SlotineLiRegressor
 from smc_pin.robot import Robot, load_robot
+from smc_pin.sensing import SensorModel
 from smc_pin.simulation import simulate
 from smc_pin.trajectories import SinusoidTrajectory, frame_pose
 
@@ -38,6 +39,7 @@ __all__ = [
     "TimingRow",
     "paper_command_runs",
     "serial_chain",
+    "simulator_plant_dt",
     "simulator_real_time_factor",
     "time_robot",
     "timing_rows",
@@ -183,6 +185,10 @@ def time_robot(robot: Robot, repeats: int = 2000, controllers: bool = True) -> l
             "JointSMC step (standard)": JointSMC(std, **plain),
             "JointSMC step (base)": JointSMC(base, **plain),
             "JointSMC.auto step": JointSMC.auto(base, 1e-3),
+            # the observer built in: what a realistic sensor makes auto build
+            "JointSMC.auto step (observer)": JointSMC.auto(
+                base, 1e-3, sensor=SensorModel.realistic()
+            ),
             "ClassicSMC step": ClassicSMC(base, 5.0, 5.0, eta=0.1, boundary_layer=0.05),
             "SlotineLiAdaptive step": SlotineLiAdaptive(base, 5.0, 5.0, 0.1),
             "ComputedTorque step": ComputedTorque(robot, 100.0, 20.0),
@@ -219,7 +225,11 @@ def timing_rows(robot: str, nv: int, times: dict[str, np.ndarray]) -> list[Timin
 
 
 def simulator_real_time_factor(duration: float = 2.0, runs: int = 1) -> list[float]:
-    """Simulated seconds per wall second, per run: ur5, `JointSMC.auto` at 1 kHz, RK4 at 10 kHz."""
+    """Simulated seconds per wall second, per run: ur5, `JointSMC.auto` at 1 kHz.
+
+    The plant is the default: RK4 on `pin.aba`, its step chosen from the error tolerance
+    (`simulator_plant_dt`).
+    """
     robot = load_robot("ur5", load_geometry=False)
     q0 = robot.home()
     factors = []
@@ -229,6 +239,15 @@ def simulator_real_time_factor(duration: float = 2.0, runs: int = 1) -> list[flo
         simulate(robot, ctrl, SinusoidTrajectory(q0, 0.4, 0.25), duration, progress=False)
         factors.append(duration / (time.perf_counter() - start))
     return factors
+
+
+def simulator_plant_dt(duration: float = 0.2) -> float:
+    """The plant step [s] `simulator_real_time_factor`'s runs use (the one chosen on ur5)."""
+    robot = load_robot("ur5", load_geometry=False)
+    q0 = robot.home()
+    ctrl = JointSMC.auto(robot, 1e-3)
+    result = simulate(robot, ctrl, SinusoidTrajectory(q0, 0.4, 0.25), duration, progress=False)
+    return float(result.plant_dt)
 
 
 class PaperRuns(NamedTuple):

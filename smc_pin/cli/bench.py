@@ -28,6 +28,13 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
         action="store_true",
         help="rewrite OUT/headline.json (the README's figures) from OUT/bench.json; run nothing",
     )
+    parser.add_argument(
+        "--baseline",
+        type=Path,
+        default=None,
+        help="a source tree of another commit (git worktree add DIR COMMIT): the campaign "
+        "throughput is measured there too, side by side",
+    )
     parser.set_defaults(func=run)
 
 
@@ -42,7 +49,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"wrote {args.out / 'headline.json'} from {source}")
         return 0
     log = (lambda _msg: None) if args.quiet else (lambda msg: print(msg, flush=True))
-    report = run_bench(args.out, quick=args.quick, log=log)
+    report = run_bench(args.out, quick=args.quick, log=log, baseline=args.baseline)
     elapsed = report["elapsed_s"]
     print(
         f"wrote {args.out / 'bench.json'}, {args.out / 'benchmarks.md'} and "

@@ -5,7 +5,7 @@ held torque, the true `q`, `v` and `t`. `make_plant(robot, "mujoco", ...)` build
 The Pinocchio and MuJoCo plants choose their step from an error tolerance unless given one.
 """
 
-from smc_pin.plants.base import DEFAULT_TOLERANCE, Plant
+from smc_pin.plants.base import DEFAULT_TOLERANCE, MAX_SUBSTEPS, Plant
 from smc_pin.plants.engine_urdf import engine_urdf
 from smc_pin.plants.factory import ENGINES, make_plant
 from smc_pin.plants.friction import Friction
@@ -16,6 +16,7 @@ from smc_pin.plants.pybullet_plant import PyBulletPlant
 __all__ = [
     "DEFAULT_TOLERANCE",
     "ENGINES",
+    "MAX_SUBSTEPS",
     "INTEGRATORS",
     "MUJOCO_INTEGRATORS",
     "Friction",

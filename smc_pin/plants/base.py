@@ -10,9 +10,11 @@ the first `PROBE_PERIODS` periods after a reset, and again every `RECHECK_PERIOD
 period is integrated with `n` and with `2n` steps (from `n = 1`, the whole period in one step);
 the difference, scaled by Richardson's factor `2^p / (2^p − 1)` of an order-`p` method, estimates
 the error of an `n`-step period, `max(‖δq‖∞, T·‖δv‖∞)` [rad]. While it exceeds the tolerance `n`
-doubles. The plant keeps the `2n`-step state of a checked period and runs the next periods with
-`n` steps; `n` never decreases before the next reset, so a run's step is the finest any of its
-checks asked for.
+doubles, unless halving the step shrank the gap less than fourfold: the dynamics then have a kink
+within the period (the sign of Coulomb friction at a velocity reversal), which a finer step
+does not integrate much better, and the coarser `n` is kept. The plant keeps the finest state
+of a checked period and runs the next periods with `n` steps; `n` never decreases before the
+next reset, so a run's step is the finest any of its checks asked for.
 """
 
 from __future__ import annotations
@@ -189,19 +191,21 @@ class Plant(abc.ABC):
         n = self._n_chosen
         self._advance(u, n, period / n)
         q_n, v_n = (x.copy() for x in self.read())
+        gap_coarser = math.inf  # the gap between the n/2- and the n-step runs
         while True:
             self._restore(start)
             self._advance(u, 2 * n, period / (2 * n))
             q_2n, v_2n = self.read()
-            err = richardson * max(
-                float(np.max(np.abs(q_2n - q_n))), period * float(np.max(np.abs(v_2n - v_n)))
-            )
-            if err <= tol:
+            gap = max(float(np.max(np.abs(q_2n - q_n))), period * float(np.max(np.abs(v_2n - v_n))))
+            if richardson * gap <= tol or not math.isfinite(gap):  # diverged: simulate says
+                break
+            if gap > gap_coarser / 4.0:  # halving the step does not pay: a kink in the
+                n //= 2  # dynamics within the period (Coulomb friction's sign), not smoothness
                 break
             n *= 2
             if n >= MAX_SUBSTEPS:
                 break
-            q_n, v_n = q_2n.copy(), v_2n.copy()
+            q_n, v_n, gap_coarser = q_2n.copy(), v_2n.copy(), gap
         if n != self._n_chosen:
             self._n_chosen, self._period = n, None
 
