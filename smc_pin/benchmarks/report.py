@@ -382,7 +382,7 @@ def _speed_markdown(report: dict[str, Any]) -> list[str]:
     for a in report["step_accuracy"]:
         lines.append(
             f"| {a['case']} | {a['plant_dt']:g} | {a['rms_fixed_deg']:.5f} | "
-            f"{a['rms_chosen_deg']:.5f} | {100 * a['rms_rel']:+.4f} % | {a['speedup']:.2f}x |"
+            f"{a['rms_chosen_deg']:.5f} | {100 * a['rms_rel']:+.4f} % |"
         )
     lines += [
         "",

@@ -110,7 +110,6 @@ class AccuracyRow(NamedTuple):
         rms_fixed_deg: worst-joint RMS with the 10 kHz step [deg].
         rms_chosen_deg: the same with the chosen step [deg].
         rms_rel: `rms_chosen / rms_fixed − 1`.
-        speedup: the fixed-step run's wall time over the chosen-step run's.
     """
 
     case: str
@@ -118,7 +117,6 @@ class AccuracyRow(NamedTuple):
     rms_fixed_deg: float
     rms_chosen_deg: float
     rms_rel: float
-    speedup: float
 
 
 class ThroughputRow(NamedTuple):
@@ -307,16 +305,14 @@ def simulate_profile(
 
 def _compare(case: str, run: Callable[[float | None], Any], t_start: float) -> AccuracyRow:
     """`run(plant_dt)` with RK4 at 10 kHz and with the chosen step (`None`), side by side."""
-    rms, walls, steps = [], [], []
+    rms, steps = [], []
     for dt in (_DT / _BARE_SUBSTEPS, None):
-        start = time.perf_counter()
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             result = run(dt)
-        walls.append(time.perf_counter() - start)
         rms.append(math.degrees(float(np.max(tracking_metrics(result, t_start).rms_error))))
         steps.append(result.plant_dt)
-    return AccuracyRow(case, steps[1], rms[0], rms[1], rms[1] / rms[0] - 1.0, walls[0] / walls[1])
+    return AccuracyRow(case, steps[1], rms[0], rms[1], rms[1] / rms[0] - 1.0)
 
 
 def _validation_run(arm: str, engine: str, sensing: str, duration: float, dt: float | None) -> Any:

@@ -16,8 +16,8 @@ from smc_pin.plants.pybullet_plant import PyBulletPlant
 __all__ = [
     "DEFAULT_TOLERANCE",
     "ENGINES",
-    "MAX_SUBSTEPS",
     "INTEGRATORS",
+    "MAX_SUBSTEPS",
     "MUJOCO_INTEGRATORS",
     "Friction",
     "MujocoPlant",
