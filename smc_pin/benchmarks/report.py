@@ -376,8 +376,8 @@ def _speed_markdown(report: dict[str, Any]) -> list[str]:
         "discontinuous law (8)–(10) with the paper's gains, sampled at 1 kHz, 10 s; at the "
         "paper's own 1e-4 s control period the chosen step is the period, as before):",
         "",
-        "| case | chosen step [s] | RMS 10 kHz [deg] | RMS chosen [deg] | difference | speed-up |",
-        "| --- | --- | --- | --- | --- | --- |",
+        "| case | chosen step [s] | RMS 10 kHz [deg] | RMS chosen [deg] | difference |",
+        "| --- | --- | --- | --- | --- |",
     ]
     for a in report["step_accuracy"]:
         lines.append(
