@@ -134,7 +134,7 @@ def test_tolerance_options_are_checked():
     robot = cached_robot("su_leung_2link")
     with pytest.raises(ConfigurationError, match="not both"):
         PinocchioPlant(robot, dt=1e-4, tolerance=1e-9)
-    for bad in (0.0, -1e-9, math.nan, math.inf):
+    for bad in (0.0, -1e-9, math.nan, math.inf, "tight", [1e-9]):
         with pytest.raises(ConfigurationError, match="tolerance must be a positive"):
             PinocchioPlant(robot, tolerance=bad)
     with pytest.raises(ConfigurationError, match="fixed step"):

@@ -62,11 +62,14 @@ class Plant(abc.ABC):
             raise ConfigurationError(
                 "give the plant a fixed step dt or an error tolerance to choose it, not both"
             )
-        if tolerance is not None and not (math.isfinite(tolerance) and tolerance > 0.0):
-            raise ConfigurationError(f"tolerance must be a positive number [rad], got {tolerance}")
+        tol = None if tolerance is None else _as_float(tolerance)
+        if tol is not None and not (math.isfinite(tol) and tol > 0.0):
+            raise ConfigurationError(
+                f"tolerance must be a positive number [rad], got {tolerance!r}"
+            )
         self.robot = robot
         self._dt = None if dt is None else check_dt(dt, "dt")
-        self._tolerance = None if tolerance is None else float(tolerance)
+        self._tolerance = tol
         self._t = 0.0
         self._period: tuple[float, int, float] | None = None  # the last period's substeps
         self._n_chosen = 1  # substeps per period the tolerance asked for since the reset
@@ -251,3 +254,11 @@ class Plant(abc.ABC):
 
     def close(self) -> None:  # noqa: B027 - engines without resources need nothing
         """Release the engine's resources (a PyBullet client); the plant is unusable after."""
+
+
+def _as_float(value: object) -> float:
+    """`float(value)`, NaN for what is not a number (the caller's check words the error)."""
+    try:
+        return float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        return math.nan
