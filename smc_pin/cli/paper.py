@@ -72,14 +72,6 @@ def _draw(names: tuple[str, ...], out: Path) -> list[Path]:
     return paper_figures({name: SimulationResult.load(out / f"{name}.npz") for name in names}, out)
 
 
-def _write_html(source: Path, html: Path, speed: float) -> Path:
-    """The animation of a saved case (in a worker process, beside the other cases)."""
-    from smc_pin.viz import write_html
-
-    result = SimulationResult.load(source)
-    return write_html(load_robot("su_leung_2link"), result, html, speed=speed)
-
-
 def format_table(metrics: dict[str, dict[str, Any]]) -> str:
     """A plain-text table of the metrics of each case."""
 
@@ -116,7 +108,9 @@ def run(args: argparse.Namespace) -> int:
     shown = "nominal" if "nominal" in names else names[0]
     html_path = out / "paper.html"
     html: Path | None = None
-    html_task = None  # with workers, the animation is a task of its own too
+    # the animation is written here, while the workers run the other cases and the figures
+    # (not in a worker: meshcat's server and zmq do not survive a fork of a threaded process)
+    html_only = argparse.Namespace(**dict(vars(args), viewer=False))
     try:
         if jobs == 1:
             for item in work:
@@ -134,17 +128,13 @@ def run(args: argparse.Namespace) -> int:
                     name, result = done.result()
                     results[name] = result
                     bar.update(1)
-                    if name == shown and not args.no_html:
-                        html_task = pool.submit(
-                            _write_html, out / f"{name}.npz", html_path, float(args.speed)
-                        )
                     for group in drawings:
                         if name in group and set(group) <= set(results):
                             drawn.append(pool.submit(_draw, group, out))
+                    if name == shown:
+                        html = show_run(html_only, load_robot("su_leung_2link"), result, html_path)
                 for future in drawn:
                     figures += future.result()
-                if html_task is not None:
-                    html = html_task.result()
     finally:
         bar.close()
     results = {name: results[name] for name in names}  # in the order of the cases
