@@ -1,12 +1,20 @@
 from __future__ import annotations
 
 import functools
+import tempfile
 import warnings
 
 import numpy as np
 import pytest
+from hypothesis import configuration, settings
 
 from smc_pin import Robot, load_robot
+
+# hypothesis keeps its files (example database, caches) in .hypothesis/ of the working
+# folder: tests write only into temporary folders
+configuration.set_hypothesis_home_dir(tempfile.mkdtemp(prefix="smc_pin-hypothesis-"))
+settings.register_profile("smc_pin", database=None)
+settings.load_profile("smc_pin")
 
 TEST_ARMS = [
     "su_leung_2link",
