@@ -105,6 +105,12 @@ def run(args: argparse.Namespace) -> int:
     # figures are tasks of their own, queued as each case ends: the workers stay busy until
     # the last figure (a case's run and its figures in one task left one worker idle)
     drawings = [(name,) for name in names] + [("robust", "plain_friction")]
+    shown = "nominal" if "nominal" in names else names[0]
+    html_path = out / "paper.html"
+    html: Path | None = None
+    # the animation is written here, while the workers run the other cases and the figures
+    # (not in a worker: meshcat's server and zmq do not survive a fork of a threaded process)
+    html_only = argparse.Namespace(**dict(vars(args), viewer=False))
     try:
         if jobs == 1:
             for item in work:
@@ -125,6 +131,8 @@ def run(args: argparse.Namespace) -> int:
                     for group in drawings:
                         if name in group and set(group) <= set(results):
                             drawn.append(pool.submit(_draw, group, out))
+                    if name == shown:
+                        html = show_run(html_only, load_robot("su_leung_2link"), result, html_path)
                 for future in drawn:
                     figures += future.result()
     finally:
@@ -133,8 +141,9 @@ def run(args: argparse.Namespace) -> int:
     t_after = min(5.0, 0.5 * float(args.duration))  # shorter runs (CI) use their second half
     metrics = {name: paper_metrics(results[name], t_after) for name in names}
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
-    shown = "nominal" if "nominal" in results else names[0]
-    html = show_run(args, load_robot("su_leung_2link"), results[shown], out / "paper.html")
+    viewer_args = argparse.Namespace(**dict(vars(args), no_html=args.no_html or html is not None))
+    written = show_run(viewer_args, load_robot("su_leung_2link"), results[shown], html_path)
+    html = written if html is None else html
     print(format_table(metrics))
     print(
         f"\nwrote {out / 'metrics.json'}, {len(results)} .npz and {len(figures)} figures to {out}/ "
