@@ -108,3 +108,22 @@ def test_simulate_applies_the_drive_on_the_plant_side():
     assert info["periods"] == len(res.t)
     np.testing.assert_allclose(info["held_torque"], hold)
     assert sum(info["rate_limited"]) > 0
+
+
+def test_simulate_starts_a_rate_aware_law_from_the_held_torque():
+    """No `hold` by the caller: simulate tells the law, the sensor and the drive the same
+    torque, so the law's own output respects the drive from its first period, and the drive
+    never has to act (the sensor's delay pipeline starts from it too)."""
+    from smc_pin.sensing import SensorModel
+    from smc_pin.simulation import command_torque_rates
+
+    robot = cached_robot("ur5")
+    ref = SinusoidTrajectory(robot.neutral(), amplitude=0.3, frequency=0.5)
+    drive = ActuatorModel(torque_rate_limit=1000.0)
+    sensor = SensorModel.realistic()
+    ctrl = JointSMC.auto(robot, 1e-3, sensor=sensor, actuator=drive)
+    res = simulate(robot, ctrl, ref, 0.3, sensor=sensor, actuator=drive, progress=False)
+    rates = command_torque_rates(res)  # the first row from the held torque
+    assert len(rates) == len(res.t)
+    assert np.max(rates) <= 1000.0 * (1 + 1e-9)
+    assert sum(res.info["actuator"]["rate_limited"]) == 0

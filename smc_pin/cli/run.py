@@ -3,7 +3,8 @@
 `--interface franka` drives a Franka (or franky-sim) through libfranka; `--interface sim`
 drives any arm of `smc-pin robots` (a `Plant`, `--plant`, `--sensor`) at wall-clock 1 kHz
 through the same `ControlLoop`. The controller is built once, by `build_controller`, from the
-interface's `sensor_model()` (and, once the rate-aware `auto` exists, its `actuator_model()`).
+interface's `sensor_model()` and `actuator_model()`: the rate-aware `auto` the simulation
+validates.
 """
 
 from __future__ import annotations
@@ -260,8 +261,10 @@ def build_controller(
     """The controller `smc-pin run` drives `interface` with: the one the simulation validates.
 
     `JointSMC.auto` (or `CartesianSMC.auto` for `space="cartesian"`) at the interface's
-    control period, told what the interface measures (`sensor=interface.sensor_model()`): a
-    sensor that is not exact builds the delay-compensating `StateObserver` in.
+    control period, told what the interface measures (`sensor=interface.sensor_model()`: a
+    sensor that is not exact builds the delay-compensating `StateObserver` in) and what its
+    drive accepts (`actuator=interface.actuator_model()`: a rate limit makes the law
+    rate-aware, docs/gains.md).
 
     Args:
         interface: the robot.
@@ -276,15 +279,13 @@ def build_controller(
     regressor = SlotineLiRegressor(robot, "base")
     q = robot.home() if q_ref is None else q_ref
     sensor = interface.sensor_model()
-    # The rate-aware gains (issue 19): once `auto` accepts it, add here
-    #     actuator=interface.actuator_model(),
-    # to both calls below; this is the one place the robot's controller is built.
+    actuator = interface.actuator_model()
     if space == "cartesian":
         return CartesianSMC.auto(
             regressor, frame or robot.end_effector_frame, mode, dt, q_ref=q, axes=axes,
-            sensor=sensor,
+            sensor=sensor, actuator=actuator,
         )  # fmt: skip
-    return JointSMC.auto(regressor, dt, q_ref=q, sensor=sensor)
+    return JointSMC.auto(regressor, dt, q_ref=q, sensor=sensor, actuator=actuator)
 
 
 def _build(
@@ -357,7 +358,8 @@ def run_metrics(run_: LoopRun, t_after: float) -> dict[str, Any]:
     }
     window = min(t_after, 0.5 * run_.t_track_end)
     out["window_start_s"] = window
-    rate_limit = run_.limits.torque_rate  # the safety layer's: the share of periods it acts on
+    # the safety layer's: the share of periods it acts on (none known for an unlimited one)
+    rate_limit = run_.limits.torque_rate if math.isfinite(run_.limits.torque_rate) else None
     if len(tracked.t) < 4:
         return out
     if tracked.x_error.shape[1]:

@@ -155,9 +155,13 @@ class Sensor:
         self._v_filt = np.zeros(self.nv)
         self.reset()
 
-    def reset(self) -> None:
-        """Empty the torque pipeline (zeros) and the velocity history."""
-        self._queue = deque(np.zeros(self.nv) for _ in range(self.model.delay_periods))
+    def reset(self, u0: npt.ArrayLike | None = None) -> None:
+        """Fill the torque pipeline with `u0 (nv,)` [N·m]; forget the velocity history.
+
+        `u0` (default zeros) is the torque acting until the first command lands.
+        """
+        held = np.zeros(self.nv) if u0 is None else as_vector(u0, self.nv, "u0")
+        self._queue = deque(held.copy() for _ in range(self.model.delay_periods))
         self._q_prev = None
 
     def quantize(self, q: npt.ArrayLike) -> np.ndarray:

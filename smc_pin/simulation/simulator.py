@@ -93,8 +93,10 @@ def simulate(
         actuator: the drive, on the plant's side: what it does to each torque that lands
             (`ActuatorModel`); default none. It starts from the torque that holds the arm at
             `q0` (the plant's `bias_torque(q0, v0)`), as a robot holds itself before the
-            first command; `info["actuator"]` holds that torque (`held_torque`) and counts the
-            periods at which the clip and the rate limit acted (`clipped`, `rate_limited`).
+            first command; the sensor's torque pipeline is filled with it and the controller
+            (and the estimator) told it (`hold`), so that a rate-aware law starts from it;
+            `info["actuator"]` holds that torque (`held_torque`) and counts the periods at
+            which the clip and the rate limit acted (`clipped`, `rate_limited`).
         seed: seed of the measurement noise.
         progress: show a progress bar when the run lasts more than two seconds of wall time.
         max_velocity: a joint speed above this [rad/s] counts as divergence.
@@ -200,9 +202,14 @@ def simulate(
     drive = None
     held = np.zeros(nv)
     if actuator is not None:
+        # the drive, the sensor's pipeline and the law all start from the torque holding the arm
         held = engine.bias_torque(q, v)
         drive = actuator.make(nv, dt)
         drive.reset(held)
+        sense.reset(held)
+        controller.hold(held)
+        if estimator is not None and hasattr(estimator, "hold"):
+            estimator.hold(held)
     stages = _SimulationStages(
         engine, controller, reference, rec, dt, n_steps, q, v,
         None if exact else sense, estimator, lead, drive, max_velocity, bar,
