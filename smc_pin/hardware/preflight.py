@@ -20,6 +20,7 @@ predicted torque: the checks bound the plan, not the run.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -236,34 +237,40 @@ def _raise_first_breach(robot: Robot, plan: PlanCheck, limits: SafetyLimits) -> 
         breaches.append(
             (k, j, f"q = {x:.4f} rad beyond the position envelope's edge {edge:.4f} rad")
         )
-    hit = first(np.abs(plan.v) > limits.v_max)
-    if hit is not None:
-        k, j = hit
-        breaches.append(
-            (k, j, f"|v| = {abs(plan.v[k, j]):.4f} rad/s above the velocity bound "
-                f"{limits.v_max[j]:.4f} rad/s")
-        )  # fmt: skip
-    hit = first(np.abs(plan.a) > plan.max_acceleration)
-    if hit is not None:
-        k, j = hit
-        breaches.append(
-            (k, j, f"|a| = {abs(plan.a[k, j]):.4f} rad/s² above the acceleration bound "
-                f"{plan.max_acceleration[j]:.4f} rad/s²")
-        )  # fmt: skip
-    hit = first(np.abs(plan.tau) > plan.torque_limit)
-    if hit is not None:
-        k, j = hit
-        breaches.append(
-            (k, j, f"the predicted torque |τ| = {abs(plan.tau[k, j]):.3f} N·m (payload margin "
-                f"included) above the effort clip {plan.torque_limit[j]:.3f} N·m")
-        )  # fmt: skip
-    hit = first(np.abs(plan.rate) > plan.rate_limit)
-    if hit is not None:
-        k, j = hit
-        breaches.append(
-            (k, j, f"the predicted torque rate {abs(plan.rate[k, j]):.1f} N·m/s above the torque "
-                f"rate limit {plan.rate_limit:.1f} N·m/s")
-        )  # fmt: skip
+    checks: list[tuple[np.ndarray, Callable[[int, int], str]]] = [
+        (
+            np.abs(plan.v) > limits.v_max,
+            lambda k, j: (
+                f"|v| = {abs(plan.v[k, j]):.4f} rad/s above the velocity bound "
+                f"{limits.v_max[j]:.4f} rad/s"
+            ),
+        ),
+        (
+            np.abs(plan.a) > plan.max_acceleration,
+            lambda k, j: (
+                f"|a| = {abs(plan.a[k, j]):.4f} rad/s² above the acceleration bound "
+                f"{plan.max_acceleration[j]:.4f} rad/s²"
+            ),
+        ),
+        (
+            np.abs(plan.tau) > plan.torque_limit,
+            lambda k, j: (
+                f"the predicted torque |τ| = {abs(plan.tau[k, j]):.3f} N·m (payload "
+                f"margin included) above the effort clip {plan.torque_limit[j]:.3f} N·m"
+            ),
+        ),
+        (
+            np.abs(plan.rate) > plan.rate_limit,
+            lambda k, j: (
+                f"the predicted torque rate {abs(plan.rate[k, j]):.1f} N·m/s above the "
+                f"torque rate limit {plan.rate_limit:.1f} N·m/s"
+            ),
+        ),
+    ]
+    for mask, message in checks:
+        hit = first(mask)
+        if hit is not None:
+            breaches.append((*hit, message(*hit)))
     if not breaches:
         return
     k, j, what = min(breaches, key=lambda b: b[0])
