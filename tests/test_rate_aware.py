@@ -18,8 +18,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from smc_pin.benchmarks.quality import _arm_controllers
-from smc_pin.controllers import CartesianSMC, JointSMC, StateObserver
+from smc_pin.controllers import CartesianSMC, JointSMC, StateObserver, arm_controllers
 from smc_pin.controllers.gains import observer_noise_gains, rate_aware_design
 from smc_pin.controllers.law import BoundEstimationLaw, TorqueRateLimiter
 from smc_pin.controllers.reaching import ReachingGovernor
@@ -50,7 +49,7 @@ def _build(law: str, robot, q_ref, sensor, drive):
         return CartesianSMC.auto(robot, frame, "pose", 1e-3, q_ref=q_ref, sensor=sensor,
                                  actuator=drive)  # fmt: skip
     known = None if sensor.is_exact else sensor
-    built = _arm_controllers(robot, q_ref, False, actuator=drive, sensor=known)
+    built = arm_controllers(robot, q_ref, False, actuator=drive, sensor=known)
     return built[law]
 
 

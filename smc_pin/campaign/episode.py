@@ -306,7 +306,8 @@ def _torque_rates(result: SimulationResult) -> tuple[float, float]:
     """`(max_torque_rate, rate_limit_share)` of the worst joint (`smc_pin.simulation.metrics`).
 
     The max |Δu_command| / T over the run [N·m/s], the start from the drive's held torque
-    included; the share of periods at the drive's rate limit (NaN without a rate limit).
+    included; the share of periods at the drive's rate limit (0 without one: never at a
+    limit, and rows stay comparable with ==).
     """
     from smc_pin.simulation import command_torque_rates, rate_limit_share
 
@@ -314,7 +315,7 @@ def _torque_rates(result: SimulationResult) -> tuple[float, float]:
     if rates.size == 0:
         return math.nan, math.nan
     share = rate_limit_share(result, rates=rates)
-    return float(np.max(rates)), float(np.max(share)) if np.all(np.isfinite(share)) else math.nan
+    return float(np.max(rates)), float(np.max(share)) if np.all(np.isfinite(share)) else 0.0
 
 
 def run_episode(ep: Episode, controller: ControllerFactory | None = None) -> dict[str, Any]:
