@@ -962,10 +962,15 @@ class _RobotStages(CycleStages):
             sent = self.layer.ramp(self.ramp_start, hold, w, g)
         else:
             sent = self.layer.command(u, g)
-        if self.applied is not None and not ramp:
+        if not ramp:
             told = sent + self.g if self.compensate else sent
-            self.applied.told(told)
-            self.last_told = told
+            if self.applied is not None:
+                self.applied.told(told)
+                self.last_told = told
+            if np.max(np.abs(told - u)) > 1e-9:
+                # the layer changed the torque: a rate-aware law's torque state continues from
+                # what the joint received, not from what it asked (no windup against the layer)
+                self.ctrl.hold(told)
         return sent
 
     def apply(self, tau: np.ndarray) -> None:
