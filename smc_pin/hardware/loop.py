@@ -959,18 +959,18 @@ class _RobotStages(CycleStages):
         if ramp:
             hold = self.g - self.damping * self.state.v
             w = 1.0 - (self.j + 1) / self.n_ramp
-            sent = self.layer.ramp(self.ramp_start, hold, w, g)
-        else:
-            sent = self.layer.command(u, g)
-        if not ramp:
-            told = sent + self.g if self.compensate else sent
-            if self.applied is not None:
-                self.applied.told(told)
-                self.last_told = told
-            if np.max(np.abs(told - u)) > 1e-9:
-                # the layer changed the torque: a rate-aware law's torque state continues from
-                # what the joint received, not from what it asked (no windup against the layer)
-                self.ctrl.hold(told)
+            return self.layer.ramp(self.ramp_start, hold, w, g)
+        layer = self.layer
+        acted_before = layer.clipped_steps + layer.rate_limited_steps
+        sent = layer.command(u, g)
+        told = sent + self.g if self.compensate else sent
+        if self.applied is not None:
+            self.applied.told(told)
+            self.last_told = told
+        if layer.clipped_steps + layer.rate_limited_steps > acted_before:
+            # the layer changed the torque: a rate-aware law's torque state continues from what
+            # the joint received, not from what it asked (no windup against the layer)
+            self.ctrl.hold(told)
         return sent
 
     def apply(self, tau: np.ndarray) -> None:
