@@ -28,7 +28,7 @@ from smc_pin._jit import jit
 from smc_pin._validation import as_gain_matrix, as_vector, check_dt
 from smc_pin.controllers.base import TaskController
 from smc_pin.controllers.estimator import StateEstimator, lead_task_reference
-from smc_pin.controllers.gains import SensorSpec, auto_joint_gains
+from smc_pin.controllers.gains import SensorSpec, auto_joint_gains, auto_regressor
 from smc_pin.controllers.gains_file import constructor_gains, read_gains
 from smc_pin.controllers.law import RobustGains
 from smc_pin.controllers.smc_base import ActuatorSpec, SlidingModeController, resolve_actuator
@@ -191,13 +191,18 @@ class CartesianSMC(SlidingModeController, TaskController):
         column scales are measured. `sensor` (a `SensorModel`) builds the delay-compensating
         observer in, as for `JointSMC.auto`; `actuator` makes it rate-aware, as there, with
         one Λ in task space (the smallest of the joints') and, in place of the joint reaching
-        governor, the feedback torque bounded at `τ̇_max,j / (2 k_j)` per joint.
+        governor, the feedback torque bounded at `τ̇_max,j / (2 k_j)` per joint. `nominal` may
+        be an identified model (an `Identification` or its `.robot()`), as for
+        `JointSMC.auto`.
         """
-        if isinstance(regressor, Robot):
-            regressor = SlotineLiRegressor(regressor, "base")
+        regressor, theta0 = auto_regressor(regressor, overrides.get("nominal"))
+        if theta0 is not None:
+            overrides["nominal"] = theta0
         dt = check_dt(control_dt, "control_dt")
         q_ref = overrides.pop("q_ref", None)
-        gains = auto_joint_gains(regressor, dt, q_ref=q_ref, sensor=sensor, actuator=actuator)
+        gains = auto_joint_gains(
+            regressor, dt, q_ref=q_ref, sensor=sensor, actuator=actuator, nominal=theta0
+        )
         gains = task_space_gains(gains, regressor.robot, actuator)
         gains["posture_gain"] = min(5.0, 0.005 / dt)
         allowed = set(inspect.signature(cls.__init__).parameters) - {"self", "regressor"}

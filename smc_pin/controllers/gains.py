@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from typing import Any, NamedTuple, Protocol
+from typing import Any, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 import numpy.typing as npt
@@ -18,6 +18,7 @@ from smc_pin.robot import Robot
 
 __all__ = [
     "NOISE_SHARE",
+    "NominalModel",
     "REACHING_BANDWIDTH",
     "REACHING_VELOCITY",
     "TORQUE_BANDWIDTH",
@@ -25,6 +26,7 @@ __all__ = [
     "SensorSpec",
     "auto_estimator",
     "auto_joint_gains",
+    "auto_regressor",
     "extra_parameter_scales",
     "observer_bandwidth",
     "observer_noise_gains",
@@ -69,6 +71,49 @@ class SensorSpec(Protocol):
     @property
     def delay_periods(self) -> int:
         """Control periods between a torque's computation and its landing."""
+
+
+@runtime_checkable
+class NominalModel(Protocol):
+    """What `auto(..., nominal=...)` reads of an identified model (`Identification` has it)."""
+
+    def robot(self) -> Robot:
+        """The identified arm: its inertias, armature and friction (`Robot.with_friction`)."""
+        ...
+
+
+def auto_regressor(
+    regressor: Regressor | Robot, nominal: object = None
+) -> tuple[Regressor, np.ndarray | None]:
+    """The regressor `auto` builds and θ₀ from an identified `nominal` (None otherwise).
+
+    With `nominal` a `Robot` or a `NominalModel` (an `Identification`), θ₀ is
+    `regressor.parameters(identified)`, the extras included; a `Robot` given as `regressor`
+    then gets a base-basis `SlotineLiRegressor` with the extras the identified arm carries
+    (armature where it has some, viscous and Coulomb friction where it knows them). Any other
+    `nominal` (None, `"urdf"`, a vector) is left to the constructor.
+
+    Raises:
+        ConfigurationError: the identified arm is not the regressor's in structure, or has
+            armature the regressor has no column for.
+    """
+    identified = nominal.robot() if isinstance(nominal, NominalModel) else nominal
+    if not isinstance(identified, Robot):
+        if isinstance(regressor, Robot):
+            regressor = SlotineLiRegressor(regressor, "base")
+        return regressor, None
+    if isinstance(regressor, Robot):
+        extras = [
+            name
+            for name, known in (
+                ("armature", bool(np.any(np.asarray(identified.model.armature) != 0.0))),
+                ("viscous", identified.viscous_friction is not None),
+                ("coulomb", identified.coulomb_friction is not None),
+            )
+            if known
+        ]
+        regressor = SlotineLiRegressor(regressor, "base", extras)
+    return regressor, np.asarray(regressor.parameters(identified), dtype=float)
 
 
 def observer_bandwidth(control_dt: float) -> float:
@@ -303,6 +348,7 @@ def auto_joint_gains(
     q_ref: npt.ArrayLike | None = None,
     sensor: SensorSpec | None = None,
     actuator: ActuatorSpec | None = None,
+    nominal: npt.ArrayLike | None = None,
 ) -> dict[str, Any]:
     """Every gain of `JointSMC` from the model and the control period `dt` [s].
 
@@ -313,7 +359,8 @@ def auto_joint_gains(
       `k = min(500, 0.5 / dt)` [1/s]: the same bandwidth on every joint, whatever its inertia;
     - boundary layer `φ = 0.02` [rad/s] on every joint, widened online so that the switching
       term adds at most `min(400, 0.4 / dt)` [1/s] of bandwidth (`layer_bandwidth`);
-    - nominal parameters from the controller's URDF; η̂ bounds `abs(α − α₀)`;
+    - nominal parameters from the controller's URDF (or `nominal` `(m,)`, an identified
+      model's, `auto_regressor`); η̂ bounds `abs(α − α₀)`;
     - `η̂(0)_i = 0.02 a_i` and `Γ_i = a_i / (c_i φ)`, `a_i = max(abs(α₀_i), 1e-3 max abs(α₀))`
       the parameter's scale (the extras of a `SlotineLiRegressor`: `extra_parameter_scales`)
       and `c_i` the RMS of column i of Φ near `q_ref`;
@@ -333,7 +380,7 @@ def auto_joint_gains(
     """
     dt = float(control_dt)
     robot = regressor.robot
-    alpha0 = regressor.parameters()
+    alpha0 = regressor.parameters() if nominal is None else np.asarray(nominal, dtype=float)
     scale = extra_parameter_scales(regressor, parameter_scales(alpha0), q_ref)
     cols = np.maximum(regressor_column_scales(regressor, q_ref), 1e-9)
     phi = 0.02

@@ -14,7 +14,7 @@ import pinocchio as pin
 from smc_pin._validation import as_vector, check_dt
 from smc_pin.controllers.base import JointController
 from smc_pin.controllers.estimator import StateEstimator, lead_joint_reference
-from smc_pin.controllers.gains import SensorSpec, auto_joint_gains
+from smc_pin.controllers.gains import SensorSpec, auto_joint_gains, auto_regressor
 from smc_pin.controllers.gains_file import constructor_gains, read_gains
 from smc_pin.controllers.joint_reference import JointReference
 from smc_pin.controllers.law import RobustGains
@@ -173,13 +173,19 @@ class JointSMC(SlidingModeController, JointController):
                 the rate-aware gains of docs/gains.md.
             **overrides: any constructor argument (`Lambda`, `Kd`, `Gamma`, `eta0`,
                 `boundary_layer`, `robust`, `nominal`), or `q_ref`, the configuration `(nq,)`
-                at which the inertia is taken (default: neutral). Overrides win.
+                at which the inertia is taken (default: neutral). Overrides win. `nominal`
+                may also be an identified model (`smc_pin.identification.Identification`, or
+                its `.robot()`): θ₀ is then the regressor's parameters of the identified arm,
+                its extras included (`auto_regressor`), and the gains' scales follow it.
         """
-        if isinstance(regressor, Robot):
-            regressor = SlotineLiRegressor(regressor, "base")
+        regressor, theta0 = auto_regressor(regressor, overrides.get("nominal"))
+        if theta0 is not None:
+            overrides["nominal"] = theta0
         dt = check_dt(control_dt, "control_dt")
         q_ref = overrides.pop("q_ref", None)
-        gains = auto_joint_gains(regressor, dt, q_ref=q_ref, sensor=sensor, actuator=actuator)
+        gains = auto_joint_gains(
+            regressor, dt, q_ref=q_ref, sensor=sensor, actuator=actuator, nominal=theta0
+        )
         allowed = set(inspect.signature(cls.__init__).parameters) - {"self", "regressor"}
         unknown = set(overrides) - allowed
         if unknown:

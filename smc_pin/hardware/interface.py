@@ -42,12 +42,16 @@ class JointState(NamedTuple):
         success_rate: the robot's share of commands that arrived in time over its last
             window (libfranka's `control_command_success_rate`, 1.0 is perfect); NaN when the
             robot does not report one.
+        tau: the measured joint torque `(nv,)` [N·m] when the robot reports one (Franka:
+            libfranka's `tau_J`, its link-side joint torque sensors; a `SimInterface`: the
+            torque that acted on the joints over the period just ended), else None.
     """
 
     q: np.ndarray
     v: np.ndarray
     t: float
     success_rate: float = math.nan
+    tau: np.ndarray | None = None
 
 
 @runtime_checkable

@@ -98,6 +98,7 @@ class SimInterface:
         self._open = False
         self._started = False
         self._tau = np.zeros(robot.nv)
+        self._landed = np.zeros(robot.nv)  # the torque on the joints over the last period
         self.ticks = 0
         self.missed_ticks = 0
 
@@ -120,6 +121,7 @@ class SimInterface:
         self._q, self._v = self.q0.copy(), v0
         self._t = 0.0
         self._tau[:] = 0.0 if self.compensates_gravity else self.plant.bias_torque(self.q0, v0)
+        self._landed[:] = self.plant.bias_torque(self.q0, v0)  # held at rest before the start
         self._open, self._started = True, False
         self.ticks = self.missed_ticks = 0
         return self
@@ -134,7 +136,9 @@ class SimInterface:
 
     def _measure(self) -> JointState:
         q, v = self._sense.measure(self._q, self._v)
-        return JointState(np.array(q, dtype=float), np.array(v, dtype=float), self._t, 1.0)
+        return JointState(
+            np.array(q, dtype=float), np.array(v, dtype=float), self._t, 1.0, self._landed.copy()
+        )
 
     def start_state(self) -> JointState:
         """The arm at rest where it starts, before torque control."""
@@ -149,6 +153,7 @@ class SimInterface:
             g = pin.computeGeneralizedGravity(self.robot.model, self._data, self._q)
             tau = tau + np.asarray(g)
         landed = self._drive.apply(self._sense.actuate(tau))
+        self._landed[:] = landed
         self.plant.advance(landed, self.control_period)
         q, v = self.plant.read()
         self._q, self._v = np.array(q, dtype=float), np.array(v, dtype=float)

@@ -233,9 +233,10 @@ class SlotineLiRegressor(Regressor):
         """The parameters θ `(n_params,)` of `robot` in this basis (`T π` for the base basis).
 
         The extras' entries follow the rigid ones: the armature is `robot.model.armature`, the
-        viscous and Coulomb friction are 0 (a `Robot` carries no friction: the plants take it
-        as a `Friction`, and ignore the URDF's `<dynamics>`, which Pinocchio reads into
-        `model.damping` and `model.friction`).
+        viscous and Coulomb friction are the robot's `viscous_friction` and `coulomb_friction`
+        when it knows them (an identified model, `Robot.with_friction`), else 0 (the plants
+        take friction as a `Friction`, and ignore the URDF's `<dynamics>`, which Pinocchio
+        reads into `model.damping` and `model.friction`).
 
         Raises:
             ConfigurationError: if `robot` differs in structure from `self.robot`.
@@ -245,8 +246,8 @@ class SlotineLiRegressor(Regressor):
         rigid = pi if self.base_parameters is None else self.base_parameters.projection @ pi
         nominal = {
             "armature": np.asarray(robot.model.armature, dtype=float),
-            "viscous": np.zeros(self.nv),
-            "coulomb": np.zeros(self.nv),
+            "viscous": np.asarray(robot.viscous_friction or np.zeros(self.nv), dtype=float),
+            "coulomb": np.asarray(robot.coulomb_friction or np.zeros(self.nv), dtype=float),
         }
         return np.concatenate([np.asarray(rigid), *(nominal[name] for name in self.extras)])
 

@@ -6,7 +6,7 @@ from smc_pin.robot.inertia_repair import (
     repair_inertia,
     triangle_violation,
 )
-from smc_pin.robot.payload import payload_past_last_joint
+from smc_pin.robot.payload import Payload, PayloadStd, payload_past_last_joint
 from smc_pin.robot.registry import RobotEntry, example_robot_data_share, known_robots
 from smc_pin.robot.robot import Robot, load_robot
 from smc_pin.robot.start_pose import (
@@ -20,6 +20,8 @@ from smc_pin.robot.urdf_tools import check_urdf, read_urdf, write_payload_urdf
 __all__ = [
     "INERTIA_MODES",
     "InertiaRepair",
+    "Payload",
+    "PayloadStd",
     "Robot",
     "RobotEntry",
     "StartPose",

@@ -7,6 +7,7 @@ link 7 together with the hand.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import warnings
 from collections.abc import Iterable, Mapping
@@ -20,6 +21,7 @@ import pinocchio as pin
 
 from smc_pin._validation import as_vector
 from smc_pin.errors import InputError, RobotLoadError
+from smc_pin.robot.payload import Payload
 from smc_pin.robot.registry import known_robots
 from smc_pin.robot.urdf_tools import check_urdf, repaired_urdf_text
 
@@ -46,6 +48,11 @@ class Robot:
         package_dirs: folders against which `package://` URIs were resolved.
         locked_joints: joints removed by `pin.buildReducedModel`, with their positions.
         home_angles: a working configuration as joint angles `(nv,)` [rad], or None.
+        viscous_friction: the joints' viscous friction F_v `(nv,)` [N·m·s/rad] when known
+            (an identified model: `with_friction`), else None. A URDF's `<dynamics>` is not
+            read into it (Pinocchio keeps that in `model.damping`, which no plant uses).
+        coulomb_friction: the joints' Coulomb friction F_c `(nv,)` [N·m] when known, else
+            None.
     """
 
     model: pin.Model
@@ -57,6 +64,8 @@ class Robot:
     package_dirs: tuple[Path, ...] = ()
     locked_joints: Mapping[str, float] = field(default_factory=dict)
     home_angles: tuple[float, ...] | None = None
+    viscous_friction: tuple[float, ...] | None = None
+    coulomb_friction: tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
         for jid in range(1, self.model.njoints):
@@ -73,6 +82,16 @@ class Robot:
                 f"home of {self.name!r} has {len(self.home_angles)} angles, the model "
                 f"{self.model.nv} joints"
             )
+        for name in ("viscous_friction", "coulomb_friction"):
+            values = getattr(self, name)
+            if values is not None and (
+                len(values) != self.model.nv
+                or not all(math.isfinite(x) and x >= 0 for x in values)
+            ):
+                raise RobotLoadError(
+                    f"{name} of {self.name!r} must have nv = {self.model.nv} finite values "
+                    f">= 0, got {values}"
+                )
 
     # --- sizes and names -------------------------------------------------------------------
     @property
@@ -258,11 +277,13 @@ class Robot:
             package_dirs=self.package_dirs,
             locked_joints=dict(self.locked_joints),
             home_angles=self.home_angles,
+            viscous_friction=self.viscous_friction,
+            coulomb_friction=self.coulomb_friction,
         )
 
     def with_payload(
         self,
-        mass: float,
+        mass: float | Payload,
         offset: npt.ArrayLike = (0.0, 0.0, 0.0),
         *,
         frame: str | None = None,
@@ -272,7 +293,9 @@ class Robot:
         """A copy of this robot carrying a rigid payload (a point mass by default).
 
         Args:
-            mass: payload mass [kg], ≥ 0.
+            mass: payload mass [kg], ≥ 0; or a `Payload` (an identified one), which brings
+                its centre of mass, inertia and joint (then give neither `offset`, `frame`,
+                `joint` nor `rotational_inertia`).
             offset: payload centre of mass `(3,)` [m], in the frame (or joint frame) given.
             frame: the frame the payload is fixed to; default `end_effector_frame`.
             joint: alternatively, the joint whose body carries the payload (offset in the
@@ -283,6 +306,19 @@ class Robot:
             InputError: on a negative or non-finite mass, a wrong shape, or an unknown frame
                 or joint.
         """
+        if isinstance(mass, Payload):
+            if frame is not None or joint is not None or rotational_inertia is not None:
+                raise InputError(
+                    "a Payload carries its centre of mass, inertia and joint: give no frame, "
+                    "joint or rotational_inertia with it"
+                )
+            payload_ = mass
+            return self.with_payload(
+                payload_.mass,
+                payload_.com,
+                joint=payload_.joint or self.joint_names[-1],
+                rotational_inertia=payload_.inertia,
+            )
         if not math.isfinite(mass) or mass < 0:
             raise InputError(f"payload mass must be a finite number >= 0 kg, got {mass!r}")
         if frame is not None and joint is not None:
@@ -334,6 +370,33 @@ class Robot:
         out = self.copy(name=f"{self.name}+armature")
         out.model.armature = values.copy()
         return out
+
+    def with_friction(self, viscous: float | npt.ArrayLike, coulomb: float | npt.ArrayLike) -> Robot:
+        """A copy that knows its joints' friction `F_v q̇ + F_c sgn(q̇)` (an identified model).
+
+        `SlotineLiRegressor.parameters` reads it as the nominal of its `viscous` and `coulomb`
+        extras. Plants do not: they take friction as a `smc_pin.plants.Friction`.
+
+        Args:
+            viscous: F_v, one value or `(nv,)`, each ≥ 0 [N·m·s/rad].
+            coulomb: F_c, one value or `(nv,)`, each ≥ 0 [N·m].
+
+        Raises:
+            InputError: on a wrong shape or a negative or non-finite value.
+        """
+        fields = {}
+        for name, value in (("viscous", viscous), ("coulomb", coulomb)):
+            arr = np.asarray(value, dtype=float)
+            if arr.ndim > 1 or (arr.ndim == 1 and arr.shape != (self.nv,)):
+                raise InputError(
+                    f"{name} friction must be a scalar or have nv = {self.nv} entries, "
+                    f"got {arr.shape}"
+                )
+            arr = np.broadcast_to(arr, (self.nv,))
+            if not np.all(np.isfinite(arr)) or np.any(arr < 0):
+                raise InputError(f"{name} friction must be finite and >= 0, got {arr.tolist()}")
+            fields[f"{name}_friction"] = tuple(float(x) for x in arr)
+        return dataclasses.replace(self.copy(name=f"{self.name}+friction"), **fields)
 
     def with_scaled_masses(self, scale: float | npt.ArrayLike) -> Robot:
         """A copy whose bodies' inertias (mass, first and second moments) are scaled.
