@@ -7,7 +7,7 @@ import sys
 from collections.abc import Sequence
 
 from smc_pin._version import __version__
-from smc_pin.cli import bench, campaign, paper, robots, run, track, tune, validate
+from smc_pin.cli import bench, campaign, identify, paper, robots, run, track, tune, validate
 from smc_pin.errors import SmcPinError
 
 __all__ = ["build_parser", "main"]
@@ -25,6 +25,7 @@ def build_parser() -> argparse.ArgumentParser:
     paper.add_parser(subparsers)
     track.add_parser(subparsers)
     run.add_parser(subparsers)
+    identify.add_parser(subparsers)
     bench.add_parser(subparsers)
     validate.add_parser(subparsers)
     campaign.add_parser(subparsers)

@@ -1,0 +1,270 @@
+"""`smc-pin identify`: excite the arm, record, identify, validate on a second excitation.
+
+The excitation is planned and checked by the pre-flight (`--dry-run`: only that), tracked by
+`JointSMC.auto` through the same robot loop as `smc-pin run`, and the joint torque the robot
+measures (Franka: `tau_J`) identified; a second excitation (another seed) is held out. Writes
+`identified.urdf` (or `payload.json`), `identification.json` (the model and what it scored:
+method, condition numbers, held-out errors per joint, the payload, `targets`) and
+`residuals.png`. See docs/identification.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+import warnings
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from smc_pin.cli.plant_options import add_plant_arguments, sensor_from_name
+from smc_pin.errors import ConfigurationError, SmcPinError
+from smc_pin.hardware import FrankaInterface, RobotInterface, SafetyLimits, SimInterface
+from smc_pin.hardware.preflight import check_plan
+
+__all__ = ["FR3_ARMATURE", "FR3_COULOMB", "FR3_DAMPING", "add_parser", "identify_command", "sim_plant"]
+
+#: franky-sim's FR3 drives (its fr3.xml): rotor inertia [kg·m²] of joints 1–4 and 5–7
+FR3_ARMATURE = (0.195, 0.195, 0.195, 0.195, 0.074, 0.074, 0.074)
+#: franky-sim's FR3 Coulomb friction (frictionloss) [N·m]
+FR3_COULOMB = (1.137, 1.137, 1.137, 1.137, 0.763, 0.44, 0.248)
+#: franky-sim's FR3 joint damping [N·m·s/rad]
+FR3_DAMPING = 0.21
+
+
+def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Register `identify`."""
+    parser = subparsers.add_parser(
+        "identify",
+        help="identify the arm (or its payload) from an optimised excitation",
+        description=(
+            "Plan an excitation (a Fourier series per joint optimised for the condition "
+            "number), check it with the pre-flight, track it with JointSMC.auto through the "
+            "robot loop, identify the base parameters with the controller's regressor (rotor "
+            "inertia and friction included), validate on a second excitation, and write "
+            "identified.urdf (or payload.json), identification.json and residuals.png."
+        ),
+    )
+    parser.add_argument("--robot", required=True, help="the arm's URDF, or a name of `robots`")
+    parser.add_argument("--interface", choices=("sim", "franka"), default="sim")
+    parser.add_argument("--robot-ip", default=None, help="franka: the robot's FCI address")
+    parser.add_argument("--realtime", choices=("enforce", "ignore"), default="enforce")
+    parser.add_argument("--lock", action="append", default=[], help="a joint to lock (repeat)")
+    sim = parser.add_argument_group("--interface sim")
+    add_plant_arguments(sim)
+    sim.add_argument("--sim-pace", choices=("wall", "free"), default="wall")
+    sim.add_argument(
+        "--sim-payload", type=float, default=1.5, help="--payload-only: the payload [kg]"
+    )
+    sim.add_argument(
+        "--torque-noise", type=float, default=0.05, help="the simulated torque sensor's σ [N·m]"
+    )
+    parser.add_argument("--payload-only", action="store_true", help="identify a payload only")
+    parser.add_argument(
+        "--reference", type=Path, default=None,
+        help="--payload-only on a real robot: identification.json of the arm without it",
+    )  # fmt: skip
+    parser.add_argument("--duration", type=float, default=30.0, help="excitation [s]")
+    parser.add_argument(
+        "--scale", type=float, default=1.0,
+        help="multiply the planned amplitude (above 1 it may leave the limits: refused)",
+    )  # fmt: skip
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--dry-run", action="store_true", help="only plan and pre-flight")
+    parser.add_argument("--out", type=Path, default=Path("out/identify"))
+    parser.add_argument("--quiet", action="store_true")
+    parser.set_defaults(func=identify_command)
+
+
+def sim_plant(robot: Any, engine: str, payload: float = 0.0) -> Any:
+    """The simulated arm the identification does not know: franky-sim's FR3 drives.
+
+    Rotor inertia, damping and Coulomb friction (MuJoCo's frictionloss on `--plant mujoco`)
+    of `FR3_ARMATURE`, `FR3_DAMPING`, `FR3_COULOMB` (joints past the seventh take the last
+    values), and an optional payload 5 cm past the last joint (off its axis).
+    """
+    from smc_pin.plants import Friction, make_plant
+
+    nv = robot.nv
+    pick = [min(j, 6) for j in range(nv)]
+    armature = np.array(FR3_ARMATURE)[pick]
+    coulomb = np.array(FR3_COULOMB)[pick]
+    truth = robot.with_armature(armature)
+    if payload > 0:
+        truth = truth.with_payload(payload, (0.03, 0.02, 0.05), joint=robot.joint_names[-1])
+    model = "stick_slip" if engine == "mujoco" else "sign"
+    return make_plant(truth, engine, friction=Friction(FR3_DAMPING, coulomb, model))
+
+
+def _interface(args: argparse.Namespace, robot: Any, payload: float) -> RobotInterface:
+    if args.interface == "franka":
+        if not args.robot_ip:
+            raise ConfigurationError("--interface franka needs --robot-ip (127.0.0.1: franky-sim)")
+        return FrankaInterface(args.robot_ip, realtime=args.realtime)
+    return SimInterface(
+        sim_plant(robot, args.plant, payload), robot.home(),
+        sensor=sensor_from_name(args.sensor), pace=args.sim_pace,
+    )  # fmt: skip
+
+
+def _load(args: argparse.Namespace) -> Any:
+    if args.interface == "franka":
+        from smc_pin.cli.run import load_franka_robot
+
+        return load_franka_robot(args.robot, args.lock)
+    from smc_pin.robot import load_robot
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return load_robot(args.robot, args.lock, load_geometry=False)
+
+
+def _plot_residuals(path: Path, names: list[str], t: np.ndarray, measured: np.ndarray,
+                    predicted: np.ndarray) -> Path:  # fmt: skip
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    n = len(names)
+    fig, axes = plt.subplots(n, 1, figsize=(9, 1.6 * n + 1), sharex=True)
+    for j, ax in enumerate(np.atleast_1d(axes)):
+        ax.plot(t, measured[:, j], lw=1, label="measured")
+        ax.plot(t, predicted[:, j], lw=1, ls="--", label="identified")
+        ax.plot(t, measured[:, j] - predicted[:, j], lw=0.8, label="residual")
+        ax.set_ylabel(f"{names[j]}\n[N·m]", fontsize=7)
+    np.atleast_1d(axes)[0].legend(fontsize=7, ncol=3)
+    np.atleast_1d(axes)[-1].set_xlabel("t [s] (held-out excitation)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
+def identify_command(args: argparse.Namespace) -> int:
+    """Plan, pre-flight, excite, identify, validate, write. Exit 1 on a refused dry run."""
+    from smc_pin.identification import Identification, excitation, identify, identify_payload
+    from smc_pin.identification.session import finite, nominal_prediction_error, record
+
+    start = time.perf_counter()
+    robot = _load(args)
+    out: Path = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    payload_mass = args.sim_payload if args.payload_only else 0.0
+    interface = _interface(args, robot, 0.0 if args.payload_only else payload_mass)
+    rate = float(interface.torque_rate_limit)
+    limits = SafetyLimits.for_robot(robot, torque_rate=rate - 1.0 if math.isfinite(rate) else math.inf)
+    with interface:
+        q0 = interface.start_state().q
+    gravity = interface.compensates_gravity
+    plans = [
+        excitation(robot, args.duration, q0=q0, limits=limits, compensates_gravity=gravity,
+                   seed=args.seed + k)  # fmt: skip
+        for k in range(2)
+    ]
+    trajectories = [p.trajectory.scaled(args.scale) for p in plans]
+    t_plan = np.arange(0.0, trajectories[0].duration + 0.5e-3, 1e-3)
+    d, v, a = trajectories[0].sample(t_plan)
+    plan = check_plan(robot, t_plan, q0 + d, v, a, limits, compensates_gravity=gravity,
+                      check=False)  # fmt: skip
+    summary = plan.summary()
+    summary["condition_number"] = plans[0].condition_number
+    summary["random_condition_number"] = plans[0].random_condition_number
+    (out / "plan.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    print(
+        f"excitation: {trajectories[0].duration:g} s, condition number "
+        f"{plans[0].condition_number:.1f} (random multi-sine {plans[0].random_condition_number:.1f})"
+    )
+    try:
+        check_plan(robot, t_plan, q0 + d, v, a, limits, compensates_gravity=gravity)
+    except SmcPinError as exc:
+        print(f"REFUSED: {exc}", file=sys.stderr)
+        return 1
+    if args.dry_run:
+        print("the plan passes the pre-flight (dry run: nothing sent)")
+        return 0
+    noise = args.torque_noise if args.interface == "sim" else 0.0
+    records = []
+    for k, traj in enumerate(trajectories):
+        iface = interface if k == 0 else _interface(args, robot, 0.0 if args.payload_only else payload_mass)
+        records.append(record(iface, robot, traj, torque_noise=noise, limits=limits, seed=k)[0])
+    report: dict[str, Any] = {
+        "robot": robot.name,
+        "interface": args.interface,
+        "torque": "tau_J" if args.interface == "franka" else "the torque on the simulated joints",
+        "excitation_s": args.duration,
+        "excitation_condition_number": plans[0].condition_number,
+        "random_multisine_condition_number": plans[0].random_condition_number,
+    }
+    targets: list[dict[str, Any]] = []
+    if args.payload_only:
+        if args.interface == "franka":
+            if args.reference is None:
+                raise ConfigurationError("--payload-only on a robot needs --reference FILE")
+            ref: Any = Identification.load(args.reference, robot)
+            loaded = records[0]
+        else:
+            ref = tuple(records[0][i] for i in (0, 1, 3, 2))  # (t, q, tau, v) without it
+            loaded = record(_interface(args, robot, payload_mass), robot, trajectories[0],
+                            torque_noise=noise, limits=limits, seed=2)[0]  # fmt: skip
+        found = identify_payload(robot, loaded.t, loaded.q, loaded.tau, loaded.v, reference=ref)
+        (out / "payload.json").write_text(json.dumps(found.to_dict(), indent=2) + "\n")
+        report["payload"] = found.to_dict()
+        if args.interface == "sim":
+            err = abs(found.mass - payload_mass) / payload_mass
+            com_err = float(np.linalg.norm(found.com - np.array([0.03, 0.02, 0.05])))
+            targets += [
+                {"name": "payload mass error", "value": err, "limit": 0.01, "unit": "1",
+                 "met": err <= 0.01},
+                {"name": "payload centre of mass error", "value": com_err, "limit": 0.002,
+                 "unit": "m", "met": com_err <= 0.002},
+            ]  # fmt: skip
+        report["targets"] = targets
+        (out / "identification.json").write_text(json.dumps(report, indent=2) + "\n")
+        print(f"payload {found.mass:.4f} kg at {np.round(found.com, 4)} m; wrote {out}/payload.json")
+        return 0
+    train, held = records
+    ident = identify(robot, train.t, train.q, train.tau, train.v)
+    errors = ident.prediction_error(held.t, held.q, held.tau, held.v)
+    urdf_errors = nominal_prediction_error(robot, held.t, held.q, held.tau, held.v)
+    ident.to_urdf(out / "identified.urdf")
+    worst, urdf_best = float(np.max(errors)), float(np.min(urdf_errors))
+    targets += [
+        {"name": "held-out torque error, worst joint", "value": worst, "limit": 0.02,
+         "unit": "1", "met": worst <= 0.02},
+        {"name": "URDF's error / identified, worst ratio", "value": finite(urdf_best / worst),
+         "limit": 10.0, "unit": "1", "met": urdf_best >= 10.0 * worst},
+        {"name": "physically consistent", "value": ident.physically_consistent, "limit": True,
+         "unit": "", "met": bool(ident.physically_consistent)},
+        {"name": "excitation condition number / random multi-sine's",
+         "value": plans[0].condition_number / plans[0].random_condition_number,
+         "limit": 1.0 / 3.0, "unit": "1",
+         "met": plans[0].condition_number <= plans[0].random_condition_number / 3.0},
+    ]  # fmt: skip
+    report.update(
+        held_out_error=errors.tolist(),
+        urdf_held_out_error=urdf_errors.tolist(),
+        joints=robot.joint_names,
+        targets=targets,
+        wall_time_s=round(time.perf_counter() - start, 1),
+    )
+    ident.save(out / "identification.json", report)
+    from smc_pin.identification.identification import _filtered_system
+
+    W, y, _ = _filtered_system(ident._regressor, ident.base, held.t, held.q, held.tau, held.v,
+                               ident.cutoff, 0.5, 100.0)  # fmt: skip
+    nv = robot.nv
+    measured, predicted = y.reshape(-1, nv), (W @ ident.base_parameters).reshape(-1, nv)
+    _plot_residuals(out / "residuals.png", robot.joint_names,
+                    np.arange(measured.shape[0]) / 100.0, measured, predicted)  # fmt: skip
+    print(
+        f"{robot.name}: held-out error per joint {np.round(100 * errors, 2).tolist()} % (URDF "
+        f"{np.round(100 * urdf_errors, 1).tolist()} %); consistent {ident.physically_consistent}; "
+        f"wrote identified.urdf, identification.json, residuals.png to {out}/ in "
+        f"{time.perf_counter() - start:.1f} s"
+    )
+    return 0
