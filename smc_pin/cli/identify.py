@@ -232,12 +232,12 @@ def identify_command(args: argparse.Namespace) -> int:
     errors = ident.prediction_error(held.t, held.q, held.tau, held.v)
     urdf_errors = nominal_prediction_error(robot, held.t, held.q, held.tau, held.v)
     ident.to_urdf(out / "identified.urdf")
-    worst, urdf_best = float(np.max(errors)), float(np.min(urdf_errors))
+    worst, ratio = float(np.max(errors)), float(np.min(urdf_errors / np.maximum(errors, 1e-12)))
     targets += [
         {"name": "held-out torque error, worst joint", "value": worst, "limit": 0.02,
          "unit": "1", "met": worst <= 0.02},
-        {"name": "URDF's error / identified, worst ratio", "value": finite(urdf_best / worst),
-         "limit": 10.0, "unit": "1", "met": urdf_best >= 10.0 * worst},
+        {"name": "URDF's error / identified, worst joint", "value": finite(ratio),
+         "limit": 10.0, "unit": "1", "met": ratio >= 10.0},
         {"name": "physically consistent", "value": ident.physically_consistent, "limit": True,
          "unit": "", "met": bool(ident.physically_consistent)},
         {"name": "excitation condition number / random multi-sine's",

@@ -1,0 +1,154 @@
+"""smc_pin.identification against ground truth: synthetic recordings of arms with known parameters."""
+
+import json
+import warnings
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from smc_pin.controllers import JointSMC
+from smc_pin.identification import Payload, identify, identify_payload
+from smc_pin.identification.excitation import FourierTrajectory
+from smc_pin.regressor import SlotineLiRegressor
+from smc_pin.robot import load_robot
+
+EPS = 0.05
+
+
+def _robot(name="ur5"):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return load_robot(name, load_geometry=False)
+
+
+def _truth(robot):
+    truth = robot.with_scaled_masses(np.linspace(0.8, 1.3, robot.n_bodies))
+    truth = truth.with_armature(np.linspace(0.05, 0.2, robot.nv))
+    return truth, np.linspace(0.1, 0.5, robot.nv), np.linspace(0.2, 1.0, robot.nv)
+
+
+def _record(robot, truth, fv, fc, seconds=10.0, noise=0.0, seed=0):
+    """An independent reference: RNEA of the true arm (armature included) plus friction."""
+    rng = np.random.default_rng(seed)
+    traj = FourierTrajectory(
+        robot.home(), rng.uniform(-0.3, 0.3, (robot.nv, 4)), rng.uniform(-0.3, 0.3, (robot.nv, 4)),
+        1.0 / seconds, 1, robot.model,
+    )  # fmt: skip
+    t = np.arange(0.0, seconds, 1e-3)
+    d, v, a = traj.sample(t)
+    q = robot.home() + d
+    data = truth.model.createData()
+    tau = np.array([pin.rnea(truth.model, data, q[k], v[k], a[k]) for k in range(t.size)])
+    tau += fv * v + fc * np.tanh(v / EPS)
+    return t, q, v, tau + noise * rng.standard_normal(tau.shape)
+
+
+@pytest.fixture(scope="module")
+def ur5_case():
+    robot = _robot()
+    truth, fv, fc = _truth(robot)
+    return robot, truth, fv, fc, _record(robot, truth, fv, fc)
+
+
+def test_exact_recovery_of_the_base_parameters_without_noise(ur5_case):
+    robot, truth, fv, fc, (t, q, v, tau) = ur5_case
+    ident = identify(robot, t, q, tau, v=v, consistent=False)
+    pi_true = np.concatenate([truth.standard_parameters(), truth.model.armature, fv, fc])
+    beta_true = ident.base.projection @ pi_true
+    rel = np.linalg.norm(ident.base_parameters - beta_true) / np.linalg.norm(beta_true)
+    assert rel < 1e-6
+    # the prediction is the true arm's torque (RNEA + friction) at new states
+    _, q2, v2, tau2 = _record(robot, truth, fv, fc, seconds=4.0, seed=3)
+    a2 = np.gradient(v2, 1e-3, axis=0)
+    data = truth.model.createData()
+    ref = np.array([pin.rnea(truth.model, data, q2[k], v2[k], a2[k]) for k in range(0, 4000, 97)])
+    ref += fv * v2[::97] + fc * np.tanh(v2[::97] / EPS)
+    pred = ident.predict(q2[::97], v2[::97], a2[::97])
+    assert np.max(np.abs(pred - ref)) < 1e-5 * np.max(np.abs(ref))
+
+
+def test_physically_consistent_model_urdf_and_file_round_trip(ur5_case, tmp_path):
+    robot, truth, fv, fc, _ = ur5_case
+    t, q, v, tau = _record(robot, truth, fv, fc, noise=0.05, seed=1)
+    ident = identify(robot, t, q, tau, v=v)
+    assert ident.physically_consistent
+    pi_true = np.concatenate([truth.standard_parameters(), truth.model.armature, fv, fc])
+    beta_true = ident.base.projection @ pi_true
+    assert np.linalg.norm(ident.base_parameters - beta_true) < 0.02 * np.linalg.norm(beta_true)
+    assert np.all(ident.extra("coulomb") >= 0) and np.all(ident.std > 0)
+    path = ident.to_urdf(tmp_path / "identified.urdf")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no inertia warning
+        loaded = load_robot(path, load_geometry=False)
+    identified = ident.robot()
+    for jid in range(1, robot.model.njoints):
+        assert np.allclose(
+            loaded.model.inertias[jid].toDynamicParameters(),
+            identified.model.inertias[jid].toDynamicParameters(), atol=1e-9,
+        )  # fmt: skip
+    assert np.allclose(loaded.model.damping, ident.extra("viscous"))
+    saved = ident.save(tmp_path / "identification.json", {"targets": []})
+    again = type(ident).load(saved, robot)
+    assert np.allclose(again.predict(q[:50], v[:50], v[:50]), ident.predict(q[:50], v[:50], v[:50]))
+    assert json.loads(saved.read_text())["targets"] == []
+
+
+def test_auto_takes_theta0_from_the_identification(ur5_case):
+    robot, truth, fv, fc, (t, q, v, tau) = ur5_case
+    ident = identify(robot, t, q, tau, v=v)
+    ctrl = JointSMC.auto(robot, 1e-3, nominal=ident)
+    reg = ctrl.regressor
+    assert isinstance(reg, SlotineLiRegressor)
+    assert reg.extras == ("armature", "viscous", "coulomb")
+    theta0 = reg.parameters(ident.robot())
+    assert np.allclose(theta0[reg.extra_columns("coulomb")], ident.extra("coulomb"))
+    ctrl2 = JointSMC.auto(robot, 1e-3, nominal=ident.robot())
+    u1 = ctrl.step(robot.home(), np.zeros(robot.nv), robot.home(), np.zeros(6), np.zeros(6), 1e-3)
+    u2 = ctrl2.step(robot.home(), np.zeros(robot.nv), robot.home(), np.zeros(6), np.zeros(6), 1e-3)
+    assert np.allclose(u1, u2)
+    # at rest on the reference, the nominal torque is the identified gravity
+    g = pin.computeGeneralizedGravity(ident.robot().model, ident.robot().data, robot.home())
+    assert np.allclose(u1, g, atol=1e-6 * np.max(np.abs(g)) + 1e-9)
+
+
+def test_payload_by_the_difference_method():
+    robot = _robot()
+    truth, fv, fc = _truth(robot)
+    payload = Payload(1.5, [0.03, 0.02, 0.05], np.diag([2e-3, 3e-3, 1e-3]))
+    loaded = truth.with_payload(payload)
+    without = _record(robot, truth, fv, fc, seconds=8.0, noise=0.05, seed=4)
+    carried = _record(robot, loaded, fv, fc, seconds=8.0, noise=0.05, seed=4)
+    t0, q0, v0, tau0 = without
+    t1, q1, v1, tau1 = carried
+    found = identify_payload(robot, t1, q1, tau1, v1, reference=(t0, q0, tau0, v0))
+    assert abs(found.mass - 1.5) < 0.015
+    assert np.linalg.norm(found.com - payload.com) < 2e-3
+    assert found.std is not None and found.std.mass > 0
+    # with_payload(Payload) is the same body as giving the fields one by one
+    a = robot.with_payload(found)
+    b = robot.with_payload(found.mass, found.com, joint=robot.joint_names[-1],
+                           rotational_inertia=found.inertia)  # fmt: skip
+    assert np.allclose(a.standard_parameters(), b.standard_parameters())
+
+
+def test_identify_refuses_bad_input(ur5_case):
+    robot, _, _, _, (t, q, v, tau) = ur5_case
+    from smc_pin.errors import ConfigurationError, InputError
+
+    with pytest.raises(ConfigurationError, match="method"):
+        identify(robot, t, q, tau, v=v, method="ridge")
+    with pytest.raises(InputError):
+        identify(robot, t[:100], q, tau, v=v)
+    with pytest.raises(InputError, match="excite"):
+        identify(robot, t, np.tile(q[:1], (t.size, 1)), tau, v=np.zeros_like(v))
+
+
+def test_dry_run_refuses_an_excitation_outside_the_limits(tmp_path, capsys):
+    from smc_pin.cli import main
+
+    code = main(["identify", "--robot", "ur5", "--dry-run", "--scale", "4", "--duration", "10",
+                 "--out", str(tmp_path)])  # fmt: skip
+    assert code == 1
+    assert "REFUSED" in capsys.readouterr().err
+    assert (tmp_path / "plan.json").is_file()
