@@ -1,4 +1,4 @@
-"""smc_pin.identification against ground truth: synthetic recordings of arms with known parameters."""
+"""smc_pin.identification against ground truth: recordings of arms with known parameters."""
 
 import json
 import warnings
@@ -59,7 +59,7 @@ def test_exact_recovery_of_the_base_parameters_without_noise(ur5_case):
     rel = np.linalg.norm(ident.base_parameters - beta_true) / np.linalg.norm(beta_true)
     assert rel < 1e-6
     # the prediction is the true arm's torque (RNEA + friction) at new states
-    _, q2, v2, tau2 = _record(robot, truth, fv, fc, seconds=4.0, seed=3)
+    _, q2, v2, _tau2 = _record(robot, truth, fv, fc, seconds=4.0, seed=3)
     a2 = np.gradient(v2, 1e-3, axis=0)
     data = truth.model.createData()
     ref = np.array([pin.rnea(truth.model, data, q2[k], v2[k], a2[k]) for k in range(0, 4000, 97)])
@@ -95,7 +95,7 @@ def test_physically_consistent_model_urdf_and_file_round_trip(ur5_case, tmp_path
 
 
 def test_auto_takes_theta0_from_the_identification(ur5_case):
-    robot, truth, fv, fc, (t, q, v, tau) = ur5_case
+    robot, _, _, _, (t, q, v, tau) = ur5_case
     ident = identify(robot, t, q, tau, v=v)
     ctrl = JointSMC.auto(robot, 1e-3, nominal=ident)
     reg = ctrl.regressor

@@ -26,7 +26,14 @@ from smc_pin.errors import ConfigurationError, SmcPinError
 from smc_pin.hardware import FrankaInterface, RobotInterface, SafetyLimits, SimInterface
 from smc_pin.hardware.preflight import check_plan
 
-__all__ = ["FR3_ARMATURE", "FR3_COULOMB", "FR3_DAMPING", "add_parser", "identify_command", "sim_plant"]
+__all__ = [
+    "FR3_ARMATURE",
+    "FR3_COULOMB",
+    "FR3_DAMPING",
+    "add_parser",
+    "identify_command",
+    "sim_plant",
+]
 
 #: franky-sim's FR3 drives (its fr3.xml): rotor inertia [kg·m²] of joints 1–4 and 5–7
 FR3_ARMATURE = (0.195, 0.195, 0.195, 0.195, 0.074, 0.074, 0.074)
@@ -157,13 +164,21 @@ def identify_command(args: argparse.Namespace) -> int:
     payload_mass = args.sim_payload if args.payload_only else 0.0
     interface = _interface(args, robot, 0.0 if args.payload_only else payload_mass)
     rate = float(interface.torque_rate_limit)
-    limits = SafetyLimits.for_robot(robot, torque_rate=rate - 1.0 if math.isfinite(rate) else math.inf)
+    limits = SafetyLimits.for_robot(
+        robot, torque_rate=rate - 1.0 if math.isfinite(rate) else math.inf
+    )
     with interface:
         q0 = interface.start_state().q
     gravity = interface.compensates_gravity
     plans = [
-        excitation(robot, args.duration, q0=q0, limits=limits, compensates_gravity=gravity,
-                   seed=args.seed + k)  # fmt: skip
+        excitation(
+            robot,
+            args.duration,
+            q0=q0,
+            limits=limits,
+            compensates_gravity=gravity,
+            seed=args.seed + k,
+        )
         for k in range(2)
     ]
     trajectories = [p.trajectory.scaled(args.scale) for p in plans]
@@ -177,7 +192,8 @@ def identify_command(args: argparse.Namespace) -> int:
     (out / "plan.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     print(
         f"excitation: {trajectories[0].duration:g} s, condition number "
-        f"{plans[0].condition_number:.1f} (random multi-sine {plans[0].random_condition_number:.1f})"
+        f"{plans[0].condition_number:.1f} "
+        f"(random multi-sine {plans[0].random_condition_number:.1f})"
     )
     try:
         check_plan(robot, t_plan, q0 + d, v, a, limits, compensates_gravity=gravity)
@@ -190,7 +206,11 @@ def identify_command(args: argparse.Namespace) -> int:
     noise = args.torque_noise if args.interface == "sim" else 0.0
     records = []
     for k, traj in enumerate(trajectories):
-        iface = interface if k == 0 else _interface(args, robot, 0.0 if args.payload_only else payload_mass)
+        iface = (
+            interface
+            if k == 0
+            else _interface(args, robot, 0.0 if args.payload_only else payload_mass)
+        )
         records.append(record(iface, robot, traj, torque_noise=noise, limits=limits, seed=k)[0])
     report: dict[str, Any] = {
         "robot": robot.name,
@@ -225,7 +245,9 @@ def identify_command(args: argparse.Namespace) -> int:
             ]  # fmt: skip
         report["targets"] = targets
         (out / "identification.json").write_text(json.dumps(report, indent=2) + "\n")
-        print(f"payload {found.mass:.4f} kg at {np.round(found.com, 4)} m; wrote {out}/payload.json")
+        print(
+            f"payload {found.mass:.4f} kg at {np.round(found.com, 4)} m; wrote {out}/payload.json"
+        )
         return 0
     train, held = records
     ident = identify(robot, train.t, train.q, train.tau, train.v)

@@ -18,10 +18,10 @@ from smc_pin.robot import Robot
 
 __all__ = [
     "NOISE_SHARE",
-    "NominalModel",
     "REACHING_BANDWIDTH",
     "REACHING_VELOCITY",
     "TORQUE_BANDWIDTH",
+    "NominalModel",
     "RateAwareDesign",
     "SensorSpec",
     "auto_estimator",

@@ -247,7 +247,9 @@ class FrankaInterface:
             np.array(state.dq, dtype=float),
             float(state.time.to_sec()),
             rate if math.isfinite(rate) else math.nan,
-            np.array(state.tau_J, dtype=float),  # the measured joint torque (docs/identification.md)
+            np.array(
+                state.tau_J, dtype=float
+            ),  # the measured joint torque (docs/identification.md)
         )
 
     def __exit__(

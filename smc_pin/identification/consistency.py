@@ -28,8 +28,8 @@ __all__ = [
     "have_lmi_solver",
     "is_physically_consistent",
     "log_cholesky_from_dynamic",
-    "pseudo_inertia",
     "project_consistent",
+    "pseudo_inertia",
 ]
 
 #: the smallest eigenvalue given to a URDF body's pseudo-inertia for the starting point,
@@ -43,8 +43,11 @@ def pseudo_inertia(params: np.ndarray) -> np.ndarray:
 
 
 def is_physically_consistent(params: np.ndarray, n_bodies: int, tolerance: float = 0.0) -> bool:
-    """Whether the first `10·n_bodies` entries of `params` give positive definite
-    pseudo-inertias (smallest eigenvalue > `tolerance` × largest) and the rest is ≥ 0."""
+    """Whether `params` is physical: the bodies' pseudo-inertias definite, the rest ≥ 0.
+
+    The first `10·n_bodies` entries give the pseudo-inertias (smallest eigenvalue above
+    `tolerance` times the largest); the rest (the extras) must be ≥ 0.
+    """
     for k in range(n_bodies):
         eig = np.linalg.eigvalsh(pseudo_inertia(params[10 * k : 10 * k + 10]))
         if not eig[0] > tolerance * max(eig[-1], 0.0):
@@ -68,9 +71,7 @@ def log_cholesky_from_dynamic(params: np.ndarray) -> np.ndarray:
     alpha = float(np.log(U[3, 3]))
     U = U / U[3, 3]
     d = np.log(np.diag(U)[:3])
-    return np.array(
-        [alpha, d[0], d[1], d[2], U[0, 1], U[1, 2], U[0, 2], U[0, 3], U[1, 3], U[2, 3]]
-    )
+    return np.array([alpha, d[0], d[1], d[2], U[0, 1], U[1, 2], U[0, 2], U[0, 3], U[1, 3], U[2, 3]])
 
 
 def dynamic_from_log_cholesky(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -148,7 +149,9 @@ def have_lmi_solver() -> bool:
 
 def _pseudo_inertia_expression(p: Any) -> Any:
     """The pseudo-inertia of a body's parameters `p` (a cvxpy (10,) expression), affine."""
-    import cvxpy as cp
+    import importlib
+
+    cp: Any = importlib.import_module("cvxpy")
 
     m, h = p[0], p[1:4]
     ixx, ixy, iyy, ixz, iyz, izz = p[4], p[5], p[6], p[7], p[8], p[9]
@@ -160,7 +163,12 @@ def _pseudo_inertia_expression(p: Any) -> Any:
             [-ixz, -iyz, half_trace - izz],
         ]
     )
-    return cp.bmat([[sigma, cp.reshape(h, (3, 1), order="F")], [cp.reshape(h, (1, 3), order="F"), cp.reshape(m, (1, 1), order="F")]])
+    return cp.bmat(
+        [
+            [sigma, cp.reshape(h, (3, 1), order="F")],
+            [cp.reshape(h, (1, 3), order="F"), cp.reshape(m, (1, 1), order="F")],
+        ]
+    )
 
 
 def _project_lmi(
@@ -172,7 +180,9 @@ def _project_lmi(
     weight: np.ndarray,
 ) -> np.ndarray:
     """The convex problem of `project_consistent` as an LMI (cvxpy, Clarabel)."""
-    import cvxpy as cp
+    import importlib
+
+    cp: Any = importlib.import_module("cvxpy")
 
     n_inertial = 10 * n_bodies
     n_std = projection.shape[1]
@@ -246,7 +256,9 @@ def project_consistent(
         raise ConfigurationError(f"solver must be 'auto', 'lmi' or 'log-cholesky', got {solver!r}")
     lmi = solver == "lmi" or (solver == "auto" and have_lmi_solver())
     if solver == "lmi" and not have_lmi_solver():
-        raise ConfigurationError("the LMI needs cvxpy and clarabel: pip install 'smc-pin[identification]'")
+        raise ConfigurationError(
+            "the LMI needs cvxpy and clarabel: pip install 'smc-pin[identification]'"
+        )
     weakest = float(np.linalg.svd(R, compute_uv=False)[-1])
     weight = np.full(projection.shape[1], np.sqrt(prior_weight) * weakest)
     if lmi:

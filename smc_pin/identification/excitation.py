@@ -177,8 +177,10 @@ def excitation(
         max_amplitude: the largest excursion of a joint from `q0` [rad].
         share: the share of each bound the motion may use (the controller's feedback adds).
         extras: the extras the regressor carries.
-        candidates: random starts; iterations: the local search's steps; n_points: instants
-            per period in the condition number; seed: the random generator's seed.
+        candidates: random starts of the search.
+        iterations: the local search's steps.
+        n_points: instants per period in the condition number.
+        seed: the random generator's seed.
 
     Raises:
         ConfigurationError: bad arguments, or no amplitude passes the pre-flight.

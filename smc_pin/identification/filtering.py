@@ -57,8 +57,10 @@ def lowpass(x: npt.ArrayLike, dt: float, cutoff: float) -> np.ndarray:
 
 
 def central_derivative(x: npt.ArrayLike, dt: float) -> np.ndarray:
-    """Time derivative of `x` `(N, n)` by fourth-order central differences (second order at
-    the two samples of each end) [units of x / s]."""
+    """Time derivative of `x` `(N, n)` by fourth-order central differences [units of x / s].
+
+    The two samples at each end take one-sided first differences.
+    """
     arr = np.asarray(x, dtype=float)
     out = np.empty_like(arr)
     out[2:-2] = (arr[:-4] - 8.0 * arr[1:-3] + 8.0 * arr[3:-1] - arr[4:]) / (12.0 * dt)
@@ -104,8 +106,7 @@ def filter_samples(
     n = tt.shape[0]
     if qq.ndim != 2 or qq.shape[0] != n or torque.shape != (n, nv):
         raise InputError(
-            f"t ({n},), q ({n}, nq) and tau ({n}, {nv}) must agree; got {qq.shape}, "
-            f"{torque.shape}"
+            f"t ({n},), q ({n}, nq) and tau ({n}, {nv}) must agree; got {qq.shape}, {torque.shape}"
         )
     if v is None and qq.shape[1] != nv:
         raise InputError("without v, q must have nv columns (revolute and prismatic joints)")
@@ -131,8 +132,9 @@ def filter_samples(
 
 
 def kept_samples(n: int, dt: float, trim: float, rate: float | None) -> np.ndarray:
-    """The indices kept of `n` samples every `dt` [s]: `trim` [s] cut at each end, thinned to
-    `rate` [Hz] (None: every sample).
+    """The indices kept of `n` samples every `dt` [s].
+
+    `trim` [s] is cut at each end and the rest thinned to `rate` [Hz] (None: every sample).
 
     Raises:
         InputError: fewer than 8 samples remain.

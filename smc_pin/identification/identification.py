@@ -60,7 +60,9 @@ def identification_regressor(
     return SlotineLiRegressor(robot, "standard", extras, coulomb_epsilon=coulomb_epsilon)
 
 
-def _stack(regressor: SlotineLiRegressor, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+def _stack(
+    regressor: SlotineLiRegressor, q: np.ndarray, v: np.ndarray, a: np.ndarray
+) -> np.ndarray:
     """`W (N·nv, n_params)`: the regressor at each sample, rows sample-major."""
     n, nv = v.shape[0], regressor.nv
     out = np.empty((n * nv, regressor.n_params))
@@ -143,14 +145,15 @@ class Identification:
         return is_physically_consistent(self.standard_parameters, self.nominal.n_bodies)
 
     def extra(self, name: str) -> np.ndarray:
-        """The identified values of the extra `name` `(nv,)` (armature [kg·m²], viscous
-        [N·m·s/rad] or Coulomb [N·m] friction).
+        """The identified values of the extra `name` `(nv,)`.
+
+        Armature [kg·m²], viscous [N·m·s/rad] or Coulomb [N·m] friction.
 
         Raises:
             ConfigurationError: `name` was not identified.
         """
         cols = self._regressor.extra_columns(name)
-        return np.array(self.standard_parameters[cols])
+        return np.asarray(self.standard_parameters[cols], dtype=float)
 
     def regressor_matrix(self, q: npt.ArrayLike, v: npt.ArrayLike, a: npt.ArrayLike) -> np.ndarray:
         """The base regressor of the samples `W_b (N·nv, n_base)`, rows sample-major."""
@@ -170,7 +173,7 @@ class Identification:
         """
         qq, vv, aa = _samples(self.nominal, q, v, a)
         tau = _stack(self._regressor, qq, vv, aa)[:, self.base.columns] @ self.base_parameters
-        return tau.reshape(-1, self.nominal.nv)
+        return np.asarray(tau, dtype=float).reshape(-1, self.nominal.nv)
 
     def prediction_error(
         self,
@@ -184,9 +187,7 @@ class Identification:
         The recording is filtered as `identify` filters its own (same cutoff; the torque and
         the regressor's columns through the same low-pass).
         """
-        W, y, _ = _filtered_system(
-            self._regressor, self.base, t, q, tau, v, self.cutoff, 0.1, None
-        )
+        W, y, _ = _filtered_system(self._regressor, self.base, t, q, tau, v, self.cutoff, 0.1, None)
         nv = self.nominal.nv
         return relative_error((W @ self.base_parameters).reshape(-1, nv), y.reshape(-1, nv))
 
@@ -254,7 +255,8 @@ class Identification:
                     "friction": f"{coulomb[j] if coulomb else 0.0:.17g}",
                 },
             )
-        armature = ", ".join(f"{n}: {a:.6g}" for n, a in zip(joints, identified.model.armature))
+        pairs = zip(joints, identified.model.armature, strict=True)
+        armature = ", ".join(f"{n}: {a:.6g}" for n, a in pairs)
         root.insert(
             0,
             ET.Comment(

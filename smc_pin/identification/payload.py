@@ -40,6 +40,7 @@ def _payload_of(params: np.ndarray, cov: np.ndarray, joint: str) -> Payload:
     mass = float(inertia.mass)
     com = np.asarray(inertia.lever)
     rot = np.asarray(inertia.inertia)
+
     # first-order propagation: c = h/m, I_c = I_o − m S(c)ᵀ S(c) (numerical Jacobian)
     def fields(p: np.ndarray) -> np.ndarray:
         i = pin.Inertia.FromDynamicParameters(p)
@@ -74,7 +75,10 @@ def identify_payload(
 
     Args:
         robot: the arm's nominal model.
-        t, q, tau, v: the recording with the payload (as `identify` takes them).
+        t: the times of the recording with the payload `(N,)` [s].
+        q: its configurations `(N, nq)` [rad].
+        tau: its measured joint torques `(N, nv)` [N·m].
+        v: its measured velocities `(N, nv)` [rad/s], or None.
         joint: the joint whose body carries it; the `Payload`'s frame is that joint's.
         reference: an `Identification` of the arm without the payload, or `(t, q, tau, v)`
             of the same excitation recorded without it (the difference method).

@@ -154,7 +154,9 @@ def record(
     )  # fmt: skip
     run = loop.run()
     if run.stop.kind != "completed":
-        raise InputError(f"the excitation run did not complete: {run.stop.kind} ({run.stop.reason})")
+        raise InputError(
+            f"the excitation run did not complete: {run.stop.kind} ({run.stop.reason})"
+        )
     return rec.recording(), run
 
 

@@ -85,8 +85,7 @@ class Robot:
         for name in ("viscous_friction", "coulomb_friction"):
             values = getattr(self, name)
             if values is not None and (
-                len(values) != self.model.nv
-                or not all(math.isfinite(x) and x >= 0 for x in values)
+                len(values) != self.model.nv or not all(math.isfinite(x) and x >= 0 for x in values)
             ):
                 raise RobotLoadError(
                     f"{name} of {self.name!r} must have nv = {self.model.nv} finite values "
@@ -371,7 +370,9 @@ class Robot:
         out.model.armature = values.copy()
         return out
 
-    def with_friction(self, viscous: float | npt.ArrayLike, coulomb: float | npt.ArrayLike) -> Robot:
+    def with_friction(
+        self, viscous: float | npt.ArrayLike, coulomb: float | npt.ArrayLike
+    ) -> Robot:
         """A copy that knows its joints' friction `F_v q̇ + F_c sgn(q̇)` (an identified model).
 
         `SlotineLiRegressor.parameters` reads it as the nominal of its `viscous` and `coulomb`
@@ -384,7 +385,7 @@ class Robot:
         Raises:
             InputError: on a wrong shape or a negative or non-finite value.
         """
-        fields = {}
+        fields: dict[str, tuple[float, ...]] = {}
         for name, value in (("viscous", viscous), ("coulomb", coulomb)):
             arr = np.asarray(value, dtype=float)
             if arr.ndim > 1 or (arr.ndim == 1 and arr.shape != (self.nv,)):
@@ -396,7 +397,12 @@ class Robot:
             if not np.all(np.isfinite(arr)) or np.any(arr < 0):
                 raise InputError(f"{name} friction must be finite and >= 0, got {arr.tolist()}")
             fields[f"{name}_friction"] = tuple(float(x) for x in arr)
-        return dataclasses.replace(self.copy(name=f"{self.name}+friction"), **fields)
+        out = self.copy(name=f"{self.name}+friction")
+        return dataclasses.replace(
+            out,
+            viscous_friction=fields["viscous_friction"],
+            coulomb_friction=fields["coulomb_friction"],
+        )
 
     def with_scaled_masses(self, scale: float | npt.ArrayLike) -> Robot:
         """A copy whose bodies' inertias (mass, first and second moments) are scaled.
