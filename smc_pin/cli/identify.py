@@ -25,22 +25,9 @@ from smc_pin.cli.plant_options import add_plant_arguments, sensor_from_name
 from smc_pin.errors import ConfigurationError, SmcPinError
 from smc_pin.hardware import FrankaInterface, RobotInterface, SafetyLimits, SimInterface
 from smc_pin.hardware.preflight import check_plan
+from smc_pin.identification.plant import PAYLOAD_COM, drive_plant
 
-__all__ = [
-    "FR3_ARMATURE",
-    "FR3_COULOMB",
-    "FR3_DAMPING",
-    "add_parser",
-    "identify_command",
-    "sim_plant",
-]
-
-#: franky-sim's FR3 drives (its fr3.xml): rotor inertia [kg·m²] of joints 1–4 and 5–7
-FR3_ARMATURE = (0.195, 0.195, 0.195, 0.195, 0.074, 0.074, 0.074)
-#: franky-sim's FR3 Coulomb friction (frictionloss) [N·m]
-FR3_COULOMB = (1.137, 1.137, 1.137, 1.137, 0.763, 0.44, 0.248)
-#: franky-sim's FR3 joint damping [N·m·s/rad]
-FR3_DAMPING = 0.21
+__all__ = ["add_parser", "identify_command"]
 
 
 def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -87,33 +74,13 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     parser.set_defaults(func=identify_command)
 
 
-def sim_plant(robot: Any, engine: str, payload: float = 0.0) -> Any:
-    """The simulated arm the identification does not know: franky-sim's FR3 drives.
-
-    Rotor inertia, damping and Coulomb friction (MuJoCo's frictionloss on `--plant mujoco`)
-    of `FR3_ARMATURE`, `FR3_DAMPING`, `FR3_COULOMB` (joints past the seventh take the last
-    values), and an optional payload 5 cm past the last joint (off its axis).
-    """
-    from smc_pin.plants import Friction, make_plant
-
-    nv = robot.nv
-    pick = [min(j, 6) for j in range(nv)]
-    armature = np.array(FR3_ARMATURE)[pick]
-    coulomb = np.array(FR3_COULOMB)[pick]
-    truth = robot.with_armature(armature)
-    if payload > 0:
-        truth = truth.with_payload(payload, (0.03, 0.02, 0.05), joint=robot.joint_names[-1])
-    model = "stick_slip" if engine == "mujoco" else "sign"
-    return make_plant(truth, engine, friction=Friction(FR3_DAMPING, coulomb, model))
-
-
 def _interface(args: argparse.Namespace, robot: Any, payload: float) -> RobotInterface:
     if args.interface == "franka":
         if not args.robot_ip:
             raise ConfigurationError("--interface franka needs --robot-ip (127.0.0.1: franky-sim)")
         return FrankaInterface(args.robot_ip, realtime=args.realtime)
     return SimInterface(
-        sim_plant(robot, args.plant, payload), robot.home(),
+        drive_plant(robot, args.plant, payload), robot.home(),
         sensor=sensor_from_name(args.sensor), pace=args.sim_pace,
     )  # fmt: skip
 
@@ -212,6 +179,7 @@ def identify_command(args: argparse.Namespace) -> int:
             else _interface(args, robot, 0.0 if args.payload_only else payload_mass)
         )
         records.append(record(iface, robot, traj, torque_noise=noise, limits=limits, seed=k)[0])
+        records[-1].save(str(out / ("train.npz" if k == 0 else "held_out.npz")))
     report: dict[str, Any] = {
         "robot": robot.name,
         "interface": args.interface,
@@ -236,7 +204,7 @@ def identify_command(args: argparse.Namespace) -> int:
         report["payload"] = found.to_dict()
         if args.interface == "sim":
             err = abs(found.mass - payload_mass) / payload_mass
-            com_err = float(np.linalg.norm(found.com - np.array([0.03, 0.02, 0.05])))
+            com_err = float(np.linalg.norm(found.com - np.array(PAYLOAD_COM)))
             targets += [
                 {"name": "payload mass error", "value": err, "limit": 0.01, "unit": "1",
                  "met": err <= 0.01},

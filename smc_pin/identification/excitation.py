@@ -30,7 +30,17 @@ from smc_pin.regressor.slotine_li import EXTRAS
 from smc_pin.robot import Robot
 from smc_pin.trajectories import JointTrajectory
 
-__all__ = ["Excitation", "FourierTrajectory", "excitation", "stacked_condition_number"]
+__all__ = [
+    "RANDOM_BASELINE_DRAWS",
+    "Excitation",
+    "FourierTrajectory",
+    "excitation",
+    "stacked_condition_number",
+]
+
+#: random multi-sines drawn for the baseline condition number (its median is reported)
+RANDOM_BASELINE_DRAWS = 25
+RANDOM_BASELINE_SEED = 12345
 
 
 class FourierTrajectory(JointTrajectory):
@@ -113,8 +123,9 @@ class Excitation(NamedTuple):
     Attributes:
         trajectory: the motion (`FourierTrajectory`, `duration` long).
         condition_number: of the base regressor (extras included) stacked along one period.
-        random_condition_number: the median of the same for random multi-sines with the same
-            harmonics and each joint's same peak amplitude.
+        random_condition_number: the median of the same for `RANDOM_BASELINE_DRAWS` random
+            multi-sines (the same draws for every call) with the same harmonics, each joint
+            scaled to the same peak amplitude.
         plan_peaks: the pre-flight's summary of the motion (peaks against limits).
     """
 
@@ -156,8 +167,8 @@ def excitation(
     max_amplitude: float = 1.0,
     share: float = 0.8,
     extras: tuple[str, ...] = EXTRAS,
-    candidates: int = 24,
-    iterations: int = 300,
+    candidates: int = 32,
+    iterations: int = 600,
     n_points: int = 60,
     seed: int = 0,
 ) -> Excitation:
@@ -258,8 +269,9 @@ def excitation(
     cond = _condition(reg, columns, trajectory, n_points)
     d_best = np.max(np.abs(trajectory.sample(grid)[0]), axis=0)
     randoms = []
-    for _ in range(10):
-        x = rng.standard_normal((nv, 2 * harmonics))
+    baseline = np.random.default_rng(RANDOM_BASELINE_SEED)  # the same draws whatever `seed`
+    for _ in range(RANDOM_BASELINE_DRAWS):
+        x = baseline.standard_normal((nv, 2 * harmonics))
         raw = FourierTrajectory(start, x[:, :harmonics], x[:, harmonics:], frequency, periods,
                                 robot.model)  # fmt: skip
         peak = np.max(np.abs(raw.sample(grid)[0]), axis=0)

@@ -35,6 +35,8 @@ from smc_pin.regressor.slotine_li import EXTRAS
 from smc_pin.robot import Robot, known_robots, load_robot
 
 __all__ = [
+    "BASE_TOLERANCE",
+    "COULOMB_EPSILON",
     "DEFAULT_CUTOFF",
     "FORMAT",
     "METHODS",
@@ -46,15 +48,26 @@ __all__ = [
 METHODS = ("ls", "wls")
 """`"ls"`: ordinary least squares; `"wls"`: weighted per joint by its residual's σ."""
 
-DEFAULT_CUTOFF = 10.0
-"""The zero-phase low-pass's cutoff [Hz]: an excitation's harmonics lie well below it."""
+DEFAULT_CUTOFF = 5.0
+"""The zero-phase low-pass's cutoff [Hz]: an excitation's harmonics (≤ 1 Hz) lie well below."""
+
+COULOMB_EPSILON = 0.005
+"""ε of the Coulomb column `tanh(q̇/ε)` identification uses [rad/s]: sharper than the
+controller's 0.05 (a measured velocity is clean enough; on franky-sim's stick-slip joints the
+held-out error of the lightest joints halves from ε = 0.05 to 0.005). F_c is the same
+parameter whatever ε: θ₀ hands it to the controller's own column."""
+
+BASE_TOLERANCE = 1e-5
+"""The base parameters' rank tolerance: columns dependent to 1e-5 are regrouped (xarm7's
+URDF rounds its right angles to 1.5708 rad, so its second body's `Izz` and the second joint's
+rotor inertia differ by 4e-6 of a column: no excitation tells them apart)."""
 
 FORMAT = "smc_pin.identification/1"
 """The `format` key of a saved identification (`Identification.save`)."""
 
 
 def identification_regressor(
-    robot: Robot, extras: Iterable[str] = EXTRAS, coulomb_epsilon: float = 0.05
+    robot: Robot, extras: Iterable[str] = EXTRAS, coulomb_epsilon: float = COULOMB_EPSILON
 ) -> SlotineLiRegressor:
     """The standard-basis regressor identification stacks: `Φ(q, q̇, q̇, q̈)` with `extras`."""
     return SlotineLiRegressor(robot, "standard", extras, coulomb_epsilon=coulomb_epsilon)
@@ -80,7 +93,7 @@ def _base_map(regressor: SlotineLiRegressor, seed: int = 0) -> BaseParameters:
     samples = max(60, -(-3 * regressor.n_params // robot.nv))
     q = np.array([robot.random_configuration(rng) for _ in range(samples)])
     v, a = rng.standard_normal((2, samples, robot.nv))
-    return identify_base_parameters(_stack(regressor, q, v, a), 1e-8)
+    return identify_base_parameters(_stack(regressor, q, v, a), BASE_TOLERANCE, 10 * BASE_TOLERANCE)
 
 
 def _fields(value: Any) -> Any:
@@ -466,7 +479,7 @@ def identify(
     cutoff: float = DEFAULT_CUTOFF,
     trim: float = 0.5,
     rate: float | None = 100.0,
-    coulomb_epsilon: float = 0.05,
+    coulomb_epsilon: float = COULOMB_EPSILON,
     prior_weight: float = 1e-3,
 ) -> Identification:
     """Identify the arm's base parameters (and extras) from a recording.

@@ -38,13 +38,18 @@ class BaseParameters:
     residual: float
 
 
-def identify_base_parameters(stacked: np.ndarray, tolerance: float = 1e-8) -> BaseParameters:
+def identify_base_parameters(
+    stacked: np.ndarray, tolerance: float = 1e-8, max_residual: float = 1e-8
+) -> BaseParameters:
     """Find the base parameters of a stacked regressor.
 
     Args:
         stacked: `W (n_samples·nv, n_standard)`, the regressor stacked at random states.
             It must have at least as many rows as columns.
         tolerance: a pivot `R_ii` counts as nonzero when `abs(R_ii) > tolerance·abs(R_00)`.
+        max_residual: the largest relative error allowed in reproducing the dependent columns
+            (a looser `tolerance` regroups columns that are only nearly dependent, e.g. through
+            a URDF's rounded right angles: allow that much here).
 
     Returns:
         The base-parameter map.
@@ -72,7 +77,7 @@ def identify_base_parameters(stacked: np.ndarray, tolerance: float = 1e-8) -> Ba
     coeffs[np.abs(coeffs) < 1e-12] = 0.0
     scale = float(np.max(np.abs(stacked)))
     residual = float(np.max(np.abs(w_b @ coeffs - stacked[:, dependent]), initial=0.0)) / scale
-    if residual > 1e-8:
+    if residual > max_residual:
         raise ConfigurationError(
             f"base parameters do not reproduce the regressor (residual {residual:.2e}); "
             "sample more states or loosen the tolerance"
