@@ -10,10 +10,11 @@ import pytest
 from smc_pin.controllers import JointSMC
 from smc_pin.identification import Payload, identify, identify_payload
 from smc_pin.identification.excitation import FourierTrajectory
+from smc_pin.identification.identification import COULOMB_EPSILON
 from smc_pin.regressor import SlotineLiRegressor
 from smc_pin.robot import load_robot
 
-EPS = 0.05
+EPS = COULOMB_EPSILON  # the data follow the identification's own Coulomb model
 
 
 def _robot(name="ur5"):

@@ -243,10 +243,10 @@ def identify_command(args: argparse.Namespace) -> int:
         wall_time_s=round(time.perf_counter() - start, 1),
     )
     ident.save(out / "identification.json", report)
-    from smc_pin.identification.identification import _filtered_system
+    from smc_pin.identification.identification import _filtered_system, trim_for
 
     W, y, _ = _filtered_system(ident._regressor, ident.base, held.t, held.q, held.tau, held.v,
-                               ident.cutoff, 0.5, 100.0)  # fmt: skip
+                               ident.cutoff, trim_for(ident.cutoff), 100.0)  # fmt: skip
     nv = robot.nv
     measured, predicted = y.reshape(-1, nv), (W @ ident.base_parameters).reshape(-1, nv)
     _plot_residuals(out / "residuals.png", robot.joint_names,

@@ -43,6 +43,8 @@ __all__ = [
     "Identification",
     "identification_regressor",
     "identify",
+    "relative_error",
+    "trim_for",
 ]
 
 METHODS = ("ls", "wls")
@@ -64,6 +66,13 @@ rotor inertia differ by 4e-6 of a column: no excitation tells them apart)."""
 
 FORMAT = "smc_pin.identification/1"
 """The `format` key of a saved identification (`Identification.save`)."""
+
+
+def trim_for(cutoff: float) -> float:
+    """The time cut at each end of a recording [s]: `5 / cutoff`, where the zero-phase
+    filter's start-up has decayed below 1e-8 of the signal (0.5 s left 1e-5 at 5 Hz).
+    """
+    return 5.0 / float(cutoff)
 
 
 def identification_regressor(
@@ -200,7 +209,9 @@ class Identification:
         The recording is filtered as `identify` filters its own (same cutoff; the torque and
         the regressor's columns through the same low-pass).
         """
-        W, y, _ = _filtered_system(self._regressor, self.base, t, q, tau, v, self.cutoff, 0.1, None)
+        W, y, _ = _filtered_system(
+            self._regressor, self.base, t, q, tau, v, self.cutoff, trim_for(self.cutoff), None
+        )
         nv = self.nominal.nv
         return relative_error((W @ self.base_parameters).reshape(-1, nv), y.reshape(-1, nv))
 
@@ -477,7 +488,7 @@ def identify(
     consistent: bool = True,
     *,
     cutoff: float = DEFAULT_CUTOFF,
-    trim: float = 0.5,
+    trim: float | None = None,
     rate: float | None = 100.0,
     coulomb_epsilon: float = COULOMB_EPSILON,
     prior_weight: float = 1e-3,
@@ -497,7 +508,8 @@ def identify(
         consistent: project onto physically consistent parameters (pseudo-inertias positive
             definite, extras ≥ 0).
         cutoff: the zero-phase low-pass's cutoff [Hz].
-        trim: time cut at each end of the recording [s] (the filter's start-up).
+        trim: time cut at each end of the recording [s] (the filter's start-up; default
+            `trim_for(cutoff)`).
         rate: the samples are thinned to this rate [Hz] after filtering (None: all kept).
         coulomb_epsilon: ε of the Coulomb column [rad/s].
         prior_weight: the pull towards the URDF's parameters in the projection (relative).
@@ -513,7 +525,8 @@ def identify(
         raise ConfigurationError(f"cutoff must be > 0 [Hz], got {cutoff!r}")
     regressor = identification_regressor(robot, extras, coulomb_epsilon)
     base = _base_map(regressor)
-    W, y, n_kept = _filtered_system(regressor, base, t, q, tau, v, cutoff, trim, rate)
+    cut = trim_for(cutoff) if trim is None else float(trim)
+    W, y, n_kept = _filtered_system(regressor, base, t, q, tau, v, cutoff, cut, rate)
     if W.shape[0] < W.shape[1]:
         raise InputError(
             f"{n_kept} samples give {W.shape[0]} equations for {W.shape[1]} base "

@@ -22,6 +22,7 @@ from smc_pin.identification.identification import (
     _base_map,
     _filtered_system,
     identification_regressor,
+    trim_for,
 )
 from smc_pin.regressor.slotine_li import EXTRAS
 from smc_pin.robot import Payload, PayloadStd, Robot
@@ -99,7 +100,9 @@ def identify_payload(
     nv = robot.nv
     if isinstance(reference, Identification):
         reg = reference._regressor
-        W, y, _ = _filtered_system(reg, reference.base, t, q, tau, v, cutoff, 0.5, 100.0)
+        W, y, _ = _filtered_system(
+            reg, reference.base, t, q, tau, v, cutoff, trim_for(cutoff), 100.0
+        )
         std_cols = _standard_system(reg, t, q, tau, v, cutoff)
         y = y - W @ reference.base_parameters
         Y = std_cols[:, cols]
@@ -111,8 +114,8 @@ def identify_payload(
         t0, q0, tau0, v0 = reference
         reg = identification_regressor(robot, extras)
         base = _base_map(reg)
-        W0, y0, _ = _filtered_system(reg, base, t0, q0, tau0, v0, cutoff, 0.5, 100.0)  # type: ignore[arg-type]
-        W1, y1, _ = _filtered_system(reg, base, t, q, tau, v, cutoff, 0.5, 100.0)
+        W0, y0, _ = _filtered_system(reg, base, t0, q0, tau0, v0, cutoff, trim_for(cutoff), 100.0)  # type: ignore[arg-type]
+        W1, y1, _ = _filtered_system(reg, base, t, q, tau, v, cutoff, trim_for(cutoff), 100.0)
         Y1 = _standard_system(reg, t, q, tau, v, cutoff)[:, cols]
         n_arm = W0.shape[1]
         X = np.block([[W0, np.zeros((W0.shape[0], 10))], [W1, Y1]])
@@ -144,4 +147,4 @@ def _standard_system(
 
     n_std = reg.n_params  # type: ignore[attr-defined]
     every = BaseParameters(np.arange(n_std), np.eye(n_std), n_std, 0.0, 0, 0.0)
-    return _filtered_system(reg, every, t, q, tau, v, cutoff, 0.5, 100.0)[0]  # type: ignore[arg-type]
+    return _filtered_system(reg, every, t, q, tau, v, cutoff, trim_for(cutoff), 100.0)[0]  # type: ignore[arg-type]

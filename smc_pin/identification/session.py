@@ -24,6 +24,7 @@ from smc_pin.identification.identification import (
     _filtered_system,
     identification_regressor,
     relative_error,
+    trim_for,
 )
 from smc_pin.regressor import BaseParameters
 from smc_pin.robot import Robot
@@ -167,7 +168,9 @@ def nominal_prediction_error(
     reg = identification_regressor(robot, ())
     n = reg.n_params
     every = BaseParameters(np.arange(n), np.eye(n), n, 0.0, 0, 0.0)
-    W, y, _ = _filtered_system(reg, every, t, q, tau, v, DEFAULT_CUTOFF, 0.5, None)
+    W, y, _ = _filtered_system(
+        reg, every, t, q, tau, v, DEFAULT_CUTOFF, trim_for(DEFAULT_CUTOFF), None
+    )
     nv = robot.nv
     return relative_error((W @ reg.parameters(robot)).reshape(-1, nv), y.reshape(-1, nv))
 
