@@ -69,8 +69,10 @@ FORMAT = "smc_pin.identification/1"
 
 
 def trim_for(cutoff: float) -> float:
-    """The time cut at each end of a recording [s]: `5 / cutoff`, where the zero-phase
-    filter's start-up has decayed below 1e-8 of the signal (0.5 s left 1e-5 at 5 Hz).
+    """The time cut at each end of a recording [s]: `5 / cutoff`.
+
+    The zero-phase filter's start-up has decayed below 1e-8 of the signal by then (0.5 s left
+    1e-5 at 5 Hz).
     """
     return 5.0 / float(cutoff)
 
