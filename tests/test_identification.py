@@ -153,3 +153,49 @@ def test_dry_run_refuses_an_excitation_outside_the_limits(tmp_path, capsys):
     assert code == 1
     assert "REFUSED" in capsys.readouterr().err
     assert (tmp_path / "plan.json").is_file()
+
+
+def test_campaign_and_tuning_specs_take_an_identification_file(tmp_path):
+    from smc_pin.campaign import CampaignSpec
+    from smc_pin.campaign.episode import EpisodeSetup, campaign_controller, episodes_of, run_episode
+    from smc_pin.sensing import SensorModel
+    from smc_pin.tuning import TuningSpec
+    from smc_pin.tuning.evaluate import trial_gains
+
+    robot = _robot("double_pendulum")
+    truth = robot.with_scaled_masses(1.1)  # the campaign's plant: friction, no rotor inertia
+    fv, fc = np.full(2, 0.05), np.full(2, 0.02)
+    t, q, v, tau = _record(robot, truth, fv, fc, seconds=6.0, noise=0.01, seed=2)
+    ident = identify(robot, t, q, tau, v=v)
+    ident.save(tmp_path / "identification.json")
+    spec_file = tmp_path / "spec.toml"
+    spec_file.write_text("")  # the folder relative paths resolve against
+    table = {
+        "name": "id", "episodes": 1, "duration": 0.2, "robots": ["double_pendulum"],
+        "controllers": ["smc", "computed_torque"], "identification": "identification.json",
+    }  # fmt: skip
+    pert = {"mass_scale": [1.1, 1.1], "viscous": [0.05, 0.05], "coulomb": [0.02, 0.02]}
+    spec = CampaignSpec.from_dict({"campaign": table, "perturbations": pert}, str(spec_file))
+    eps = episodes_of(spec)
+    smc = [e for e in eps if e.controller == "smc"][0]
+    other = [e for e in eps if e.controller != "smc"][0]
+    assert smc.identification.endswith("identification.json") and other.identification == ""
+    assert run_episode(smc)["status"] == "ok"
+    from smc_pin.campaign.episode import identified_nominal
+
+    nominal, reg = identified_nominal(smc.identification, smc.robot, smc.robot_sha)
+    setup = EpisodeSetup(smc, robot, reg, robot.home(), SensorModel(), None, nominal)
+    law = campaign_controller(setup)[0]
+    assert np.allclose(law.law.alpha0, reg.parameters(ident.robot()))
+    gains = trial_gains(reg, 1e-3, {}, q_ref=robot.home(), sensor=None, cartesian=False,
+                        nominal=nominal)  # fmt: skip
+    assert np.allclose(gains["nominal"], reg.parameters(ident.robot()))
+    # a tuning spec embeds the campaign table: the key passes through
+    tuned = TuningSpec.from_dict({"campaign": {**table, "controllers": ["smc"]}}, str(spec_file))
+    assert tuned.campaign.identification == spec.identification
+    from smc_pin.errors import ConfigurationError
+
+    with pytest.raises(ConfigurationError, match="identification"):
+        CampaignSpec.from_dict(
+            {"campaign": {**table, "identification": "nope.json"}}, str(spec_file)
+        )

@@ -73,6 +73,7 @@ EPISODE_COLUMNS = (
     "friction_model",
     "robot_sha",
     "code",
+    "identification",
     "status",
     "failure_kind",
     "message",
@@ -114,6 +115,7 @@ class Episode:
         friction_model: the plant's Coulomb model (`smc_pin.plants.FRICTION_MODELS`).
         robot_sha: the fingerprint of the robot's files (`robot_fingerprint`).
         code: the fingerprint of the code (`code_fingerprint`).
+        identification: the identification file the SMC takes θ₀ from, or "" (the URDF's).
     """
 
     campaign: str
@@ -136,17 +138,28 @@ class Episode:
     friction_model: str = "sign"
     robot_sha: str = ""
     code: str = ""
+    identification: str = ""
+
+    def _fields(self) -> dict[str, Any]:
+        """The fields hashed: `identification` only when there is one.
+
+        The keys of campaigns without one stay as they were.
+        """
+        fields = asdict(self)
+        if not fields["identification"]:
+            del fields["identification"]
+        return fields
 
     @property
     def key(self) -> str:
         """The resume key: a hash of the full definition, the robot's files and the code."""
-        text = json.dumps(asdict(self), sort_keys=True)
+        text = json.dumps(self._fields(), sort_keys=True)
         return hashlib.sha256(text.encode()).hexdigest()[:24]
 
     @property
     def definition_key(self) -> str:
         """A hash of the definition alone (what the spec says), without the fingerprints."""
-        text = json.dumps({**asdict(self), "robot_sha": "", "code": ""}, sort_keys=True)
+        text = json.dumps({**self._fields(), "robot_sha": "", "code": ""}, sort_keys=True)
         return hashlib.sha256(text.encode()).hexdigest()[:24]
 
 
@@ -173,6 +186,7 @@ def episodes_of(spec: CampaignSpec) -> list[Episode]:
     draws = [_draw(spec, i) for i in range(spec.episodes)]
     code = code_fingerprint()
     shas = {robot: robot_fingerprint(robot) for robot in spec.robots}
+    files = dict(spec.identification)
     return [
         Episode(
             spec.name,
@@ -188,6 +202,7 @@ def episodes_of(spec: CampaignSpec) -> list[Episode]:
             friction_model=spec.friction_model,
             robot_sha=shas[robot],
             code=code,
+            identification=files.get(robot, "") if ctrl == "smc" else "",
             **draws[i],
         )
         for robot, ctrl, plant, sensing in spec.combinations
@@ -225,6 +240,20 @@ def nominal_regressor(robot: str, robot_sha: str = "") -> SlotineLiRegressor:
     return _regressor(robot, robot_sha, threading.get_ident())
 
 
+@functools.lru_cache(maxsize=8)
+def _identified(path: str, robot: str, robot_sha: str, thread: int) -> tuple[Any, Any]:
+    from smc_pin.controllers.gains import auto_regressor
+    from smc_pin.identification import Identification
+
+    nominal = Identification.load(path, nominal_robot(robot, robot_sha))
+    return nominal, auto_regressor(nominal.nominal, nominal)[0]
+
+
+def identified_nominal(path: str, robot: str, robot_sha: str = "") -> tuple[Any, Any]:
+    """The identification of `path` and the regressor with its extras (cached per thread)."""
+    return _identified(path, robot, robot_sha, threading.get_ident())
+
+
 def plant_robot(ep: Episode, robot: Robot) -> Robot:
     """The plant's robot: `robot` with the episode's mass scale and payload."""
     from smc_pin.robot import payload_past_last_joint
@@ -249,6 +278,8 @@ class EpisodeSetup:
         q_ref: the scenario's centre configuration `(nq,)` (`robot.home()`).
         sensor: the sensing the controller is fed (the episode's delay included).
         actuator: the drive on the plant side, or None.
+        nominal: the episode's identification (`Episode.identification` loaded), or None;
+            `regressor` then carries the extras it identified.
     """
 
     episode: Episode
@@ -257,6 +288,7 @@ class EpisodeSetup:
     q_ref: np.ndarray
     sensor: SensorModel
     actuator: ActuatorModel | None
+    nominal: Any = None
 
 
 #: builds an episode's controller and the estimator in front of it (None: none or its own)
@@ -275,6 +307,20 @@ def campaign_controller(setup: EpisodeSetup) -> tuple[Controller, StateEstimator
     dt = ep.control_dt
     name = str(CONTROLLERS[ep.controller][SPACES.index(ep.space)])
     sensor = None if setup.sensor.is_exact else setup.sensor
+    if setup.nominal is not None and ep.controller == "smc":  # θ₀ from the identification
+        from smc_pin.controllers import CartesianSMC, JointSMC
+
+        if ep.space == "cartesian":
+            smc: Controller = CartesianSMC.auto(
+                setup.regressor, robot.end_effector_frame, "pose", dt, q_ref=setup.q_ref,
+                sensor=sensor, actuator=setup.actuator, nominal=setup.nominal,
+            )  # fmt: skip
+        else:
+            smc = JointSMC.auto(
+                setup.regressor, dt, q_ref=setup.q_ref, sensor=sensor, actuator=setup.actuator,
+                nominal=setup.nominal,
+            )  # fmt: skip
+        return smc, None
     controller = arm_controller(
         name, robot, setup.q_ref, cartesian=ep.space == "cartesian", regressor=setup.regressor,
         control_dt=dt, sensor=sensor, actuator=setup.actuator,
@@ -361,7 +407,10 @@ def run_episode(ep: Episode, controller: ControllerFactory | None = None) -> dic
         error = np.full(robot.nv, ep.initial_error_rad)
         q0 = np.asarray(pin.integrate(robot.model, q_ref, error))
         reg = nominal_regressor(ep.robot, ep.robot_sha)
-        setup = EpisodeSetup(ep, robot, reg, q_ref, sensor, actuator)
+        nominal = None
+        if ep.identification:
+            nominal, reg = identified_nominal(ep.identification, ep.robot, ep.robot_sha)
+        setup = EpisodeSetup(ep, robot, reg, q_ref, sensor, actuator, nominal)
         law, estimator = factory(setup)
         friction = (
             Friction(ep.viscous, ep.coulomb, ep.friction_model)

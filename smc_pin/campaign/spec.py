@@ -49,6 +49,7 @@ CAMPAIGN_KEYS = (
     "space",
     "actuator",
     "friction_model",
+    "identification",
 )
 #: the drives a spec may put on the plant side (`smc_pin.sensing.ActuatorModel.named`)
 ACTUATORS = ("none", "franka")
@@ -105,6 +106,10 @@ class CampaignSpec:
         friction_model: the plants' Coulomb model, `sign` (every engine alike, the default)
             or `stick_slip` (MuJoCo's frictionloss; MuJoCo plants only).
         perturbations: the ranges drawn per episode.
+        identification: `(robot, file)` pairs: the SMC of that robot takes θ₀ from the
+            identification file (`smc-pin identify`'s `identification.json`;
+            `JointSMC.auto(..., nominal=...)`). In the TOML, `identification = "file"` (one
+            robot) or a table `{robot = "file"}`; paths relative to the spec's folder.
     """
 
     name: str
@@ -120,6 +125,7 @@ class CampaignSpec:
     actuator: str = "none"
     friction_model: str = "sign"
     perturbations: Perturbations = field(default_factory=Perturbations)
+    identification: tuple[tuple[str, str], ...] = ()
 
     @classmethod
     def from_toml(cls, path: str | Path) -> CampaignSpec:
@@ -192,6 +198,7 @@ class CampaignSpec:
                 f"campaign.friction_model 'stick_slip' is MuJoCo's frictionloss; the plants "
                 f"{others} have no such model: use 'sign' (every engine alike) or mujoco only"
             )
+        identification = _identifications(camp.get("identification"), robots, source)
         ranges: dict[str, Any] = {}
         for key in PERTURBATION_KEYS:
             if key in pert:
@@ -210,6 +217,7 @@ class CampaignSpec:
             actuator=str(actuator),
             friction_model=str(friction_model),
             perturbations=Perturbations(**ranges),
+            identification=identification,
         )
 
     @property
@@ -227,6 +235,52 @@ class CampaignSpec:
     def n_episodes(self) -> int:
         """Episodes in the whole campaign: draws × combinations."""
         return self.episodes * len(self.combinations)
+
+
+def _identifications(
+    value: Any, robots: tuple[str, ...], source: str
+) -> tuple[tuple[str, str], ...]:
+    """`campaign.identification` as `(robot, resolved file)` pairs, each file checked."""
+    import json
+
+    if value is None:
+        return ()
+    if isinstance(value, str):
+        if len(robots) != 1:
+            raise ConfigurationError(
+                "campaign.identification: a single file is for a single robot; give a table "
+                f'{{robot = "file"}} for {list(robots)}'
+            )
+        value = {robots[0]: value}
+    if not isinstance(value, dict) or not all(isinstance(v, str) for v in value.values()):
+        raise ConfigurationError(
+            f'campaign.identification must be a file or a table {{robot = "file"}}, got {value!r}'
+        )
+    folder = Path(source).parent if Path(source).is_file() else Path(".")
+    out = []
+    for robot, name in value.items():
+        if robot not in robots:
+            raise ConfigurationError(
+                f"campaign.identification: {robot!r} is not among campaign.robots {list(robots)}"
+            )
+        path = (folder / name).expanduser().resolve()
+        try:
+            data = json.loads(path.read_text(encoding="utf-8"))
+            joints = data["robot"]["joints"]
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            raise ConfigurationError(
+                f"campaign.identification: {path} is not a readable identification ({exc})"
+            ) from None
+        from smc_pin.robot import load_robot
+
+        mine = load_robot(robot, load_geometry=False).joint_names
+        if list(joints) != mine:
+            raise ConfigurationError(
+                f"campaign.identification: {path} identifies the joints {joints}, robot "
+                f"{robot!r} has {mine}"
+            )
+        out.append((robot, str(path)))
+    return tuple(out)
 
 
 def _only(table: dict[str, Any], valid: tuple[str, ...], what: str) -> None:

@@ -20,7 +20,7 @@ import numpy as np
 from smc_pin.campaign import Episode, EpisodeSetup, run_episode
 from smc_pin.controllers import CartesianSMC, Controller, JointSMC, StateEstimator, StateObserver
 from smc_pin.controllers.cartesian_smc import task_space_gains
-from smc_pin.controllers.gains import auto_joint_gains
+from smc_pin.controllers.gains import auto_joint_gains, auto_regressor
 from smc_pin.regressor import Regressor
 
 __all__ = [
@@ -63,6 +63,7 @@ def trial_gains(
     sensor: Any,
     cartesian: bool,
     actuator: Any = None,
+    nominal: Any = None,
 ) -> dict[str, Any]:
     """`auto`'s constructor arguments scaled by `factors` (missing factors are 1).
 
@@ -70,12 +71,18 @@ def trial_gains(
     state; in task space `task_space_gains`), and `torque_bandwidth` and
     `max_reaching_velocity` may be scaled too.
 
+    `nominal` (an identification, `EpisodeSetup.nominal`) gives θ₀ as in
+    `JointSMC.auto(..., nominal=...)`.
+
     Returns:
         The arguments of `JointSMC` (with `cartesian`, of `CartesianSMC` less frame and mode),
         the `estimator` included (its bandwidth scaled by `observer_bandwidth`).
     """
     f = {k: float(v) for k, v in factors.items()}
-    gains = auto_joint_gains(regressor, control_dt, q_ref=q_ref, sensor=sensor, actuator=actuator)
+    theta0 = auto_regressor(regressor, nominal)[1]  # an identification's θ₀, or None
+    gains = auto_joint_gains(
+        regressor, control_dt, q_ref=q_ref, sensor=sensor, actuator=actuator, nominal=theta0
+    )
     for knob in ("torque_bandwidth", "max_reaching_velocity"):
         if gains.get(knob) is not None:
             gains[knob] = gains[knob] * f.get(knob, 1.0)
@@ -115,6 +122,7 @@ class TrialController:
         gains = trial_gains(
             setup.regressor, ep.control_dt, self.factors, q_ref=setup.q_ref,
             sensor=setup.sensor, cartesian=cartesian, actuator=setup.actuator,
+            nominal=setup.nominal,
         )  # fmt: skip
         if cartesian:
             frame = setup.robot.end_effector_frame
