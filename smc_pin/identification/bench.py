@@ -9,7 +9,8 @@ robot loop (`record`, `SimInterface` at free pace):
    held-out error per joint on a second excitation, the URDF's, consistency, the URDF file;
 3. the same under `SensorModel.realistic()` (positions only: `v=None`);
 4. payloads (difference method) of 0.5, 1.5 and 3 kg at `PAYLOAD_COM`;
-5. closing the loop: `JointSMC.auto(..., nominal=identification)` against `JointSMC.auto` on
+5. closing the loop: `JointSMC.auto(..., nominal=identification)` (and, as a diagnosis, the
+   same θ₀ without its Coulomb friction) against `JointSMC.auto` on
    the same plant, a 10 s sinusoid (0.3 rad, 0.25 Hz), exact sensing, and realistic sensing
    with Franka's 1000 N·m/s rate limit on the drive: chattering index, rate-limit share, RMS;
 6. FIGAROH's pipeline on the same recordings, if installed.
@@ -61,7 +62,8 @@ def loop_comparison(robot: Any, ident: Any, realistic: bool) -> dict[str, Any]:
     """`auto` from the URDF against `auto(nominal=ident)` on the drive plant (docstring, 5)."""
     from smc_pin.controllers import JointSMC
     from smc_pin.identification.plant import drive_plant
-    from smc_pin.sensing import ActuatorModel, SensorModel
+    from smc_pin.controllers.gains import auto_regressor
+    from smc_pin.sensing import FRANKA_TORQUE_RATE_LIMIT, ActuatorModel, SensorModel
     from smc_pin.simulation import simulate, tracking_metrics
     from smc_pin.trajectories import SinusoidTrajectory
 
@@ -70,7 +72,7 @@ def loop_comparison(robot: Any, ident: Any, realistic: bool) -> dict[str, Any]:
     actuator = (
         ActuatorModel(
             effort_limit=tuple(float(x) for x in robot.effort_limit),
-            torque_rate_limit=float(ActuatorModel.franka().rate_vector(7)[0]),
+            torque_rate_limit=FRANKA_TORQUE_RATE_LIMIT,
         )
         if realistic
         else None
@@ -79,9 +81,18 @@ def loop_comparison(robot: Any, ident: Any, realistic: bool) -> dict[str, Any]:
     q_ref = robot.home()
     reference = SinusoidTrajectory(q_ref, 0.3, 0.25, model=robot.model)
     out: dict[str, Any] = {}
-    for label, nominal in (("urdf", None), ("identified", ident)):
+    regressor, theta0 = auto_regressor(robot, ident)
+    assert theta0 is not None
+    no_coulomb = theta0.copy()
+    no_coulomb[regressor.extra_columns("coulomb")] = 0.0  # type: ignore[attr-defined]
+    variants: list[tuple[str, Any, Any]] = [
+        ("urdf", robot, None),
+        ("identified", robot, ident),
+        ("identified_without_coulomb", regressor, no_coulomb),
+    ]
+    for label, model, nominal in variants:
         extra = {} if nominal is None else {"nominal": nominal}
-        ctrl = JointSMC.auto(robot, 1e-3, q_ref=q_ref, sensor=sensor, actuator=actuator, **extra)
+        ctrl = JointSMC.auto(model, 1e-3, q_ref=q_ref, sensor=sensor, actuator=actuator, **extra)
         plant = drive_plant(robot, "mujoco")
         try:
             result = simulate(plant, ctrl, reference, LOOP_SECONDS, q0=q_ref, sensor=sensor,
