@@ -177,8 +177,8 @@ def test_campaign_and_tuning_specs_take_an_identification_file(tmp_path):
     pert = {"mass_scale": [1.1, 1.1], "viscous": [0.05, 0.05], "coulomb": [0.02, 0.02]}
     spec = CampaignSpec.from_dict({"campaign": table, "perturbations": pert}, str(spec_file))
     eps = episodes_of(spec)
-    smc = [e for e in eps if e.controller == "smc"][0]
-    other = [e for e in eps if e.controller != "smc"][0]
+    smc = next(e for e in eps if e.controller == "smc")
+    other = next(e for e in eps if e.controller != "smc")
     assert smc.identification.endswith("identification.json") and other.identification == ""
     assert run_episode(smc)["status"] == "ok"
     from smc_pin.campaign.episode import identified_nominal

@@ -61,8 +61,8 @@ def _record(robot: Any, traj: Any, *, payload: float = 0.0, realistic: bool = Fa
 def loop_comparison(robot: Any, ident: Any, realistic: bool) -> dict[str, Any]:
     """`auto` from the URDF against `auto(nominal=ident)` on the drive plant (docstring, 5)."""
     from smc_pin.controllers import JointSMC
-    from smc_pin.identification.plant import drive_plant
     from smc_pin.controllers.gains import auto_regressor
+    from smc_pin.identification.plant import drive_plant
     from smc_pin.sensing import FRANKA_TORQUE_RATE_LIMIT, ActuatorModel, SensorModel
     from smc_pin.simulation import simulate, tracking_metrics
     from smc_pin.trajectories import SinusoidTrajectory
