@@ -30,7 +30,7 @@ from smc_pin.regressor import BaseParameters
 from smc_pin.robot import Robot
 from smc_pin.sensing import ActuatorModel, SensorModel
 
-__all__ = ["Recording", "RecordingInterface", "nominal_prediction_error", "record"]
+__all__ = ["Recording", "RecordingInterface", "nominal_prediction_error", "record", "uniform"]
 
 
 class Recording(NamedTuple):
@@ -110,7 +110,11 @@ class RecordingInterface:
         self.inner.__exit__(exc_type, exc, tb)
 
     def recording(self) -> Recording:
-        """The states read so far (ticks without a torque reading are dropped).
+        """The states read so far, one per control period.
+
+        Ticks without a torque reading are dropped; ticks the loop missed (a robot's time
+        stamps two periods apart) are filled by linear interpolation, so that the samples are
+        uniformly spaced, as `identify` needs.
 
         Raises:
             InputError: the robot reports no joint torque.
@@ -119,10 +123,26 @@ class RecordingInterface:
         if len(states) < 2:
             raise InputError("the robot reported no joint torque (JointState.tau): cannot identify")
         t = np.array([s.t for s in states]) - states[0].t
+        q, v = np.array([s.q for s in states]), np.array([s.v for s in states])
         tau = np.array([s.tau for s in states])
         if self.torque_noise > 0:
             tau = tau + self.torque_noise * self._rng.standard_normal(tau.shape)
-        return Recording(t, np.array([s.q for s in states]), np.array([s.v for s in states]), tau)
+        return uniform(Recording(t, q, v, tau), self.control_period)
+
+
+def uniform(rec: Recording, period: float) -> Recording:
+    """`rec` on the uniform grid of `period` [s] (missed ticks interpolated linearly)."""
+    keep = np.concatenate([[True], np.diff(rec.t) > 0.5 * period])  # repeated stamps out
+    t = rec.t[keep]
+    grid = t[0] + period * np.arange(round((t[-1] - t[0]) / period) + 1)
+    if grid.size == t.size and np.allclose(grid, t, atol=1e-3 * period):
+        return Recording(t, rec.q[keep], rec.v[keep], rec.tau[keep])
+
+    def on_grid(x: np.ndarray) -> np.ndarray:
+        x = x[keep]
+        return np.stack([np.interp(grid, t, x[:, j]) for j in range(x.shape[1])], axis=1)
+
+    return Recording(grid, on_grid(rec.q), on_grid(rec.v), on_grid(rec.tau))
 
 
 def record(
