@@ -195,7 +195,7 @@ class CartesianSMC(SlidingModeController, TaskController):
         be an identified model (an `Identification` or its `.robot()`), as for
         `JointSMC.auto`.
         """
-        regressor, theta0 = auto_regressor(regressor, overrides.get("nominal"))
+        regressor, theta0 = auto_regressor(regressor, overrides.get("nominal"), sensor)
         if theta0 is not None:
             overrides["nominal"] = theta0
         dt = check_dt(control_dt, "control_dt")

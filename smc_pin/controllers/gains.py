@@ -83,15 +83,18 @@ class NominalModel(Protocol):
 
 
 def auto_regressor(
-    regressor: Regressor | Robot, nominal: object = None
+    regressor: Regressor | Robot, nominal: object = None, sensor: SensorSpec | None = None
 ) -> tuple[Regressor, np.ndarray | None]:
     """The regressor `auto` builds and θ₀ from an identified `nominal` (None otherwise).
 
     With `nominal` a `Robot` or a `NominalModel` (an `Identification`), θ₀ is
     `regressor.parameters(identified)`, the extras included; a `Robot` given as `regressor`
     then gets a base-basis `SlotineLiRegressor` with the extras the identified arm carries
-    (armature where it has some, viscous and Coulomb friction where it knows them). Any other
-    `nominal` (None, `"urdf"`, a vector) is left to the constructor.
+    (armature where it has some, viscous and Coulomb friction where it knows them), except
+    the Coulomb column when `sensor` measures no velocity (`velocity="difference"`): its
+    `tanh(v̂/ε)` of a velocity differenced from encoder steps flips `±F_c` on noise, a limit
+    cycle against a rate-limited drive (docs/identification.md). Any other `nominal` (None,
+    `"urdf"`, a vector) is left to the constructor.
 
     Raises:
         ConfigurationError: the identified arm is not the regressor's in structure, or has
@@ -108,7 +111,11 @@ def auto_regressor(
             for name, known in (
                 ("armature", bool(np.any(np.asarray(identified.model.armature) != 0.0))),
                 ("viscous", identified.viscous_friction is not None),
-                ("coulomb", identified.coulomb_friction is not None),
+                (
+                    "coulomb",
+                    identified.coulomb_friction is not None
+                    and getattr(sensor, "velocity", "measured") != "difference",
+                ),
             )
             if known
         ]

@@ -178,7 +178,7 @@ class JointSMC(SlidingModeController, JointController):
                 its `.robot()`): θ₀ is then the regressor's parameters of the identified arm,
                 its extras included (`auto_regressor`), and the gains' scales follow it.
         """
-        regressor, theta0 = auto_regressor(regressor, overrides.get("nominal"))
+        regressor, theta0 = auto_regressor(regressor, overrides.get("nominal"), sensor)
         if theta0 is not None:
             overrides["nominal"] = theta0
         dt = check_dt(control_dt, "control_dt")

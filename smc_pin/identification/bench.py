@@ -9,10 +9,10 @@ robot loop (`record`, `SimInterface` at free pace):
    held-out error per joint on a second excitation, the URDF's, consistency, the URDF file;
 3. the same under `SensorModel.realistic()` (positions only: `v=None`);
 4. payloads (difference method) of 0.5, 1.5 and 3 kg at `PAYLOAD_COM`;
-5. closing the loop: `JointSMC.auto(..., nominal=identification)` (and, as a diagnosis, the
-   same θ₀ without its Coulomb friction) against `JointSMC.auto` on
-   the same plant, a 10 s sinusoid (0.3 rad, 0.25 Hz), exact sensing, and realistic sensing
-   with Franka's 1000 N·m/s rate limit on the drive: chattering index, rate-limit share, RMS;
+5. closing the loop: `JointSMC.auto(..., nominal=identification)` against `JointSMC.auto` on
+   the same plant, a 10 s sinusoid (0.3 rad, 0.25 Hz), under `LOOP_SETTINGS`: chattering
+   index (the total variation of the torque per second, summed over joints, second half),
+   rate-limit share, RMS;
 6. FIGAROH's pipeline on the same recordings, if installed.
 
 Writes a JSON (`--out`) and prints a table. Timings are wall times on whatever the machine does
@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["bench_arm", "loop_comparison", "main"]
+__all__ = ["LOOP_SETTINGS", "bench_arm", "loop_comparison", "main"]
 
 LOOP_SECONDS = 10.0
 
@@ -58,41 +58,39 @@ def _record(robot: Any, traj: Any, *, payload: float = 0.0, realistic: bool = Fa
     return record(iface, robot, traj, torque_noise=0.05, seed=seed)[0]
 
 
-def loop_comparison(robot: Any, ident: Any, realistic: bool) -> dict[str, Any]:
+#: the loop comparison's sensing and drive: exact; Franka's (measured q and dq, the torque one
+#: period late, its 1000 N·m/s rate limit); `SensorModel.realistic()` with that rate limit
+LOOP_SETTINGS = ("exact", "franka", "realistic")
+
+
+def loop_comparison(robot: Any, ident: Any, setting: str) -> dict[str, Any]:
     """`auto` from the URDF against `auto(nominal=ident)` on the drive plant (docstring, 5)."""
     from smc_pin.controllers import JointSMC
-    from smc_pin.controllers.gains import auto_regressor
     from smc_pin.identification.plant import drive_plant
     from smc_pin.sensing import FRANKA_TORQUE_RATE_LIMIT, ActuatorModel, SensorModel
     from smc_pin.simulation import simulate, tracking_metrics
     from smc_pin.trajectories import SinusoidTrajectory
 
-    sensor = SensorModel.realistic() if realistic else None
-    # Franka's drive: its 1000 N·m/s rate limit, the arm's own effort limits
+    sensor = {
+        "exact": None,
+        "franka": SensorModel(velocity="measured", delay_periods=1),
+        "realistic": SensorModel.realistic(),
+    }[setting]
     actuator = (
-        ActuatorModel(
+        None
+        if setting == "exact"
+        else ActuatorModel(
             effort_limit=tuple(float(x) for x in robot.effort_limit),
             torque_rate_limit=FRANKA_TORQUE_RATE_LIMIT,
         )
-        if realistic
-        else None
     )
     rate = None if actuator is None else actuator.rate_vector(robot.nv)
     q_ref = robot.home()
     reference = SinusoidTrajectory(q_ref, 0.3, 0.25, model=robot.model)
     out: dict[str, Any] = {}
-    regressor, theta0 = auto_regressor(robot, ident)
-    assert theta0 is not None
-    no_coulomb = theta0.copy()
-    no_coulomb[regressor.extra_columns("coulomb")] = 0.0  # type: ignore[attr-defined]
-    variants: list[tuple[str, Any, Any]] = [
-        ("urdf", robot, None),
-        ("identified", robot, ident),
-        ("identified_without_coulomb", regressor, no_coulomb),
-    ]
-    for label, model, nominal in variants:
+    for label, nominal in (("urdf", None), ("identified", ident)):
         extra = {} if nominal is None else {"nominal": nominal}
-        ctrl = JointSMC.auto(model, 1e-3, q_ref=q_ref, sensor=sensor, actuator=actuator, **extra)
+        ctrl = JointSMC.auto(robot, 1e-3, q_ref=q_ref, sensor=sensor, actuator=actuator, **extra)
         plant = drive_plant(robot, "mujoco")
         try:
             result = simulate(plant, ctrl, reference, LOOP_SECONDS, q0=q_ref, sensor=sensor,
@@ -106,9 +104,11 @@ def loop_comparison(robot: Any, ident: Any, realistic: bool) -> dict[str, Any]:
             "chattering": float(np.sum(m.torque_variation_per_s)),
             "rate_limit_share": float(np.nanmax(share)) if np.any(np.isfinite(share)) else 0.0,
             "max_torque_rate": float(np.max(m.max_torque_rate)),
+            "eta_max": float(np.max(result.eta[-1])),
         }
     u, i = out["urdf"], out["identified"]
     out["chattering_ratio"] = u["chattering"] / max(i["chattering"], 1e-12)
+    out["rms_ratio"] = u["rms_deg"] / max(i["rms_deg"], 1e-12)
     out["met"] = {
         "chattering >= 2x lower": out["chattering_ratio"] >= 2.0,
         "rate-limit share no higher": i["rate_limit_share"] <= u["rate_limit_share"] + 1e-12,
@@ -165,8 +165,8 @@ def bench_arm(name: str, *, payloads: tuple[float, ...] = (), figaroh: bool = Tr
             **found.to_dict(),
         })  # fmt: skip
     if loop:
-        row["loop_exact"] = loop_comparison(robot, ident, realistic=False)
-        row["loop_franka"] = loop_comparison(robot, ident, realistic=True)
+        for setting in LOOP_SETTINGS:
+            row[f"loop_{setting}"] = loop_comparison(robot, ident, setting)
     if figaroh:
         try:
             from smc_pin.identification.figaroh_compare import figaroh_identify
@@ -206,7 +206,7 @@ def main(argv: list[str] | None = None) -> int:
               f"cond {row['condition_number']:.1f} / {row['random_condition_number']:.1f}, "
               f"excitation {row['excitation_s']:.1f} s, identify {row['identify_s']:.1f} s, "
               f"load {row['load_average'][0]:.1f}", flush=True)  # fmt: skip
-        for key in ("loop_exact", "loop_franka"):
+        for key in (f"loop_{setting}" for setting in LOOP_SETTINGS):
             if key in row:
                 print(f"  {key}: {json.dumps(row[key])}", flush=True)
         for p in row["payloads"]:
