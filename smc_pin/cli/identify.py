@@ -171,6 +171,8 @@ def identify_command(args: argparse.Namespace) -> int:
         print("the plan passes the pre-flight (dry run: nothing sent)")
         return 0
     noise = args.torque_noise if args.interface == "sim" else 0.0
+    # a differenced, filtered velocity lags the torque: identify from the positions then
+    lagging = interface.sensor_model().velocity == "difference"
     records = []
     for k, traj in enumerate(trajectories):
         iface = (
@@ -196,10 +198,12 @@ def identify_command(args: argparse.Namespace) -> int:
             ref: Any = Identification.load(args.reference, robot)
             loaded = records[0]
         else:
-            ref = tuple(records[0][i] for i in (0, 1, 3, 2))  # (t, q, tau, v) without it
+            first = records[0]  # (t, q, tau, v) without it
+            ref = (first.t, first.q, first.tau, None if lagging else first.v)
             loaded = record(_interface(args, robot, payload_mass), robot, trajectories[0],
                             torque_noise=noise, limits=limits, seed=2)[0]  # fmt: skip
-        found = identify_payload(robot, loaded.t, loaded.q, loaded.tau, loaded.v, reference=ref)
+        found = identify_payload(robot, loaded.t, loaded.q, loaded.tau, None if lagging else
+                                 loaded.v, reference=ref)  # fmt: skip
         (out / "payload.json").write_text(json.dumps(found.to_dict(), indent=2) + "\n")
         report["payload"] = found.to_dict()
         if args.interface == "sim":
@@ -218,9 +222,10 @@ def identify_command(args: argparse.Namespace) -> int:
         )
         return 0
     train, held = records
-    ident = identify(robot, train.t, train.q, train.tau, train.v)
-    errors = ident.prediction_error(held.t, held.q, held.tau, held.v)
-    urdf_errors = nominal_prediction_error(robot, held.t, held.q, held.tau, held.v)
+    v_train, v_held = (None, None) if lagging else (train.v, held.v)
+    ident = identify(robot, train.t, train.q, train.tau, v_train)
+    errors = ident.prediction_error(held.t, held.q, held.tau, v_held)
+    urdf_errors = nominal_prediction_error(robot, held.t, held.q, held.tau, v_held)
     ident.to_urdf(out / "identified.urdf")
     worst, ratio = float(np.max(errors)), float(np.min(urdf_errors / np.maximum(errors, 1e-12)))
     targets += [
@@ -245,7 +250,7 @@ def identify_command(args: argparse.Namespace) -> int:
     ident.save(out / "identification.json", report)
     from smc_pin.identification.identification import _filtered_system, trim_for
 
-    W, y, _ = _filtered_system(ident._regressor, ident.base, held.t, held.q, held.tau, held.v,
+    W, y, _ = _filtered_system(ident._regressor, ident.base, held.t, held.q, held.tau, v_held,
                                ident.cutoff, trim_for(ident.cutoff), 100.0)  # fmt: skip
     nv = robot.nv
     measured, predicted = y.reshape(-1, nv), (W @ ident.base_parameters).reshape(-1, nv)
