@@ -199,3 +199,23 @@ def test_campaign_and_tuning_specs_take_an_identification_file(tmp_path):
         CampaignSpec.from_dict(
             {"campaign": {**table, "identification": "nope.json"}}, str(spec_file)
         )
+
+
+def test_identify_cli_end_to_end_on_a_simulated_arm(tmp_path):
+    """The whole `smc-pin identify --interface sim` path, short: files, JSON keys, the model."""
+    from smc_pin.cli import main
+    from smc_pin.identification import Identification
+
+    out = tmp_path / "out"
+    argv = ["identify", "--robot", "ur5", "--plant", "mujoco", "--sim-pace", "free",
+            "--duration", "8", "--out", str(out), "--quiet"]  # fmt: skip
+    assert main(argv) == 0
+    for name in ("identified.urdf", "identification.json", "residuals.png", "plan.json"):
+        assert (out / name).is_file(), name
+    report = json.loads((out / "identification.json").read_text())
+    assert {"name", "value", "limit", "unit", "met"} <= set(report["targets"][0])
+    assert len(report["held_out_error"]) == 6 and report["method"] == "wls"
+    ident = Identification.load(out / "identification.json")
+    assert ident.physically_consistent
+    # better than the URDF's model on every joint even from 8 s
+    assert np.all(np.array(report["held_out_error"]) < np.array(report["urdf_held_out_error"]))

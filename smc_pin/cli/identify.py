@@ -180,7 +180,9 @@ def identify_command(args: argparse.Namespace) -> int:
             if k == 0
             else _interface(args, robot, 0.0 if args.payload_only else payload_mass)
         )
-        records.append(record(iface, robot, traj, torque_noise=noise, limits=limits, seed=k)[0])
+        run = record(iface, robot, traj, torque_noise=noise, limits=limits, seed=k,
+                     progress=not args.quiet)  # fmt: skip
+        records.append(run[0])
         records[-1].save(str(out / ("train.npz" if k == 0 else "held_out.npz")))
     report: dict[str, Any] = {
         "robot": robot.name,
@@ -248,12 +250,7 @@ def identify_command(args: argparse.Namespace) -> int:
         wall_time_s=round(time.perf_counter() - start, 1),
     )
     ident.save(out / "identification.json", report)
-    from smc_pin.identification.identification import _filtered_system, trim_for
-
-    W, y, _ = _filtered_system(ident._regressor, ident.base, held.t, held.q, held.tau, v_held,
-                               ident.cutoff, trim_for(ident.cutoff), 100.0)  # fmt: skip
-    nv = robot.nv
-    measured, predicted = y.reshape(-1, nv), (W @ ident.base_parameters).reshape(-1, nv)
+    measured, predicted = ident.residuals(held.t, held.q, held.tau, v_held, rate=100.0)
     _plot_residuals(out / "residuals.png", robot.joint_names,
                     np.arange(measured.shape[0]) / 100.0, measured, predicted)  # fmt: skip
     print(

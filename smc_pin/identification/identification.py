@@ -199,6 +199,31 @@ class Identification:
         tau = _stack(self._regressor, qq, vv, aa)[:, self.base.columns] @ self.base_parameters
         return np.asarray(tau, dtype=float).reshape(-1, self.nominal.nv)
 
+    @property
+    def regressor(self) -> SlotineLiRegressor:
+        """The standard-basis identification regressor (`identification_regressor`)."""
+        return self._regressor
+
+    def residuals(
+        self,
+        t: npt.ArrayLike,
+        q: npt.ArrayLike,
+        tau: npt.ArrayLike,
+        v: npt.ArrayLike | None = None,
+        rate: float | None = None,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The measured and the predicted torque `(n, nv)` each [N·m] of a recording.
+
+        Both filtered as `identify` filters (the torque and the regressor's columns through
+        the same low-pass, `trim_for(cutoff)` cut at each end), thinned to `rate` [Hz] (None:
+        every sample).
+        """
+        W, y, _ = _filtered_system(
+            self._regressor, self.base, t, q, tau, v, self.cutoff, trim_for(self.cutoff), rate
+        )
+        nv = self.nominal.nv
+        return y.reshape(-1, nv), (W @ self.base_parameters).reshape(-1, nv)
+
     def prediction_error(
         self,
         t: npt.ArrayLike,
@@ -206,16 +231,9 @@ class Identification:
         tau: npt.ArrayLike,
         v: npt.ArrayLike | None = None,
     ) -> np.ndarray:
-        """`RMS(τ̂ − τ) / RMS(τ)` per joint `(nv,)` on a (held-out) recording.
-
-        The recording is filtered as `identify` filters its own (same cutoff; the torque and
-        the regressor's columns through the same low-pass).
-        """
-        W, y, _ = _filtered_system(
-            self._regressor, self.base, t, q, tau, v, self.cutoff, trim_for(self.cutoff), None
-        )
-        nv = self.nominal.nv
-        return relative_error((W @ self.base_parameters).reshape(-1, nv), y.reshape(-1, nv))
+        """`RMS(τ̂ − τ) / RMS(τ)` per joint `(nv,)` on a (held-out) recording (`residuals`)."""
+        measured, predicted = self.residuals(t, q, tau, v)
+        return relative_error(predicted, measured)
 
     def robot(self) -> Robot:
         """The identified arm: the nominal robot with the identified inertias and extras.

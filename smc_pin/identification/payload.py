@@ -99,7 +99,7 @@ def identify_payload(
     cols = _body_columns(robot, name)
     nv = robot.nv
     if isinstance(reference, Identification):
-        reg = reference._regressor
+        reg = reference.regressor
         W, y, _ = _filtered_system(
             reg, reference.base, t, q, tau, v, cutoff, trim_for(cutoff), 100.0
         )
