@@ -96,12 +96,18 @@ def test_physically_consistent_model_urdf_and_file_round_trip(ur5_case, tmp_path
 
 
 def test_auto_takes_theta0_from_the_identification(ur5_case):
+    from smc_pin.errors import ConfigurationError
+
     robot, _, _, _, (t, q, v, tau) = ur5_case
     ident = identify(robot, t, q, tau, v=v)
     ctrl = JointSMC.auto(robot, 1e-3, nominal=ident)
     reg = ctrl.regressor
     assert isinstance(reg, SlotineLiRegressor)
     assert reg.extras == ("armature", "viscous", "coulomb")
+    # the controller's model is the identified arm: its gains take the identified inertia
+    assert np.allclose(ctrl.robot.model.armature, ident.extra("armature"))
+    with pytest.raises(ConfigurationError):  # another arm's identification
+        JointSMC.auto(_robot("z1"), 1e-3, nominal=ident)
     theta0 = reg.parameters(ident.robot())
     assert np.allclose(theta0[reg.extra_columns("coulomb")], ident.extra("coulomb"))
     ctrl2 = JointSMC.auto(robot, 1e-3, nominal=ident.robot())

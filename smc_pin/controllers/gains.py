@@ -88,9 +88,14 @@ def auto_regressor(
     """The regressor `auto` builds and θ₀ from an identified `nominal` (None otherwise).
 
     With `nominal` a `Robot` or a `NominalModel` (an `Identification`), θ₀ is
-    `regressor.parameters(identified)`, the extras included; a `Robot` given as `regressor`
-    then gets a base-basis `SlotineLiRegressor` with the extras the identified arm carries
-    (armature where it has some, viscous and Coulomb friction where it knows them), except
+    `regressor.parameters(identified)`, the extras included. A `Robot` given as `regressor`
+    (of the identified arm's structure) is then replaced by the identified arm itself, with a
+    base-basis `SlotineLiRegressor` carrying the extras it knows (armature where it has some,
+    viscous and Coulomb friction where it knows them): the whole design of `auto` (`K_d =
+    k M(q)`, the observer, the rate-aware gains) then takes the identified inertia, rotor
+    inertia included (with the URDF's inertia under the identified θ₀, xarm7 and z1 went
+    unstable against a rate-limited drive; with the identified one they track to 0.01°,
+    docs/identification.md). A `Regressor` given as `regressor` is kept (θ₀ only). Except
     the Coulomb column when `sensor` measures no velocity (`velocity="difference"`): its
     `tanh(v̂/ε)` of a velocity differenced from encoder steps flips `±F_c` on noise, a limit
     cycle against a rate-limited drive (docs/identification.md). Any other `nominal` (None,
@@ -119,7 +124,9 @@ def auto_regressor(
             )
             if known
         ]
-        regressor = SlotineLiRegressor(regressor, "base", extras)
+        # the same arm (joints, placements), or ConfigurationError
+        SlotineLiRegressor(regressor, "standard", ("armature",)).standard_parameters(identified)
+        regressor = SlotineLiRegressor(identified, "base", extras)
     return regressor, np.asarray(regressor.parameters(identified), dtype=float)
 
 
