@@ -174,7 +174,8 @@ def identify_command(args: argparse.Namespace) -> int:
     # a differenced, filtered velocity lags the torque: identify from the positions then
     lagging = interface.sensor_model().velocity == "difference"
     records = []
-    for k, traj in enumerate(trajectories):
+    # a payload needs the run without it (sim) or nothing more (a reference file): one run
+    for k, traj in enumerate(trajectories[:1] if args.payload_only else trajectories):
         iface = (
             interface
             if k == 0
