@@ -1,4 +1,12 @@
-"""Identification of the arm and its payload with the controller's own regressor."""
+"""Identification of the arm and its payload with the controller's own regressor.
+
+`excitation` plans a condition-optimised Fourier excitation within the pre-flight's limits,
+`identify` returns an `Identification` (base and standard parameters, physically consistent,
+`.robot()`, `.to_urdf`, `.save` / `load`), `identify_payload` a `Payload`; `JointSMC.auto(...,
+nominal=identification)` takes it as θ₀. This package sits in the hardware / benchmarks tier
+(it uses the robot loop and the pre-flight); controllers read it through `NominalModel` only.
+The bench: `python -m smc_pin.identification.bench`. See docs/identification.md.
+"""
 
 from smc_pin.identification.excitation import (
     Excitation,
