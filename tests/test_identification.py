@@ -220,7 +220,8 @@ def test_identify_cli_end_to_end_on_a_simulated_arm(tmp_path):
         assert (out / name).is_file(), name
     report = json.loads((out / "identification.json").read_text())
     assert {"name", "value", "limit", "unit", "met"} <= set(report["targets"][0])
-    assert len(report["held_out_error"]) == 6 and report["method"] == "wls"
+    assert len(report["held_out"]["rms_error"]) == 6 and report["robot"] == "ur5"
+    assert report["method"].startswith("weighted least squares")
     ident = Identification.load(out / "identification.json")
     assert ident.physically_consistent
     # better than the URDF's model on every joint even from 8 s

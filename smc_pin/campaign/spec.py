@@ -266,7 +266,7 @@ def _identifications(
         path = (folder / name).expanduser().resolve()
         try:
             data = json.loads(path.read_text(encoding="utf-8"))
-            joints = data["robot"]["joints"]
+            joints = data["model"]["robot"]["joints"]
         except (OSError, ValueError, KeyError, TypeError) as exc:
             raise ConfigurationError(
                 f"campaign.identification: {path} is not a readable identification ({exc})"

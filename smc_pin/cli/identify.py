@@ -208,7 +208,13 @@ def identify_command(args: argparse.Namespace) -> int:
         found = identify_payload(robot, loaded.t, loaded.q, loaded.tau, None if lagging else
                                  loaded.v, reference=ref)  # fmt: skip
         (out / "payload.json").write_text(json.dumps(found.to_dict(), indent=2) + "\n")
-        report["payload"] = found.to_dict()
+        report["payload"] = {  # the report page's shape (docs/report.md), then the rest
+            "mass_kg": found.mass,
+            "mass_std_kg": None if found.std is None else found.std.mass,
+            "com_m": found.com.tolist(),
+            "com_std_m": None if found.std is None else found.std.com.tolist(),
+            **found.to_dict(),
+        }
         if args.interface == "sim":
             err = abs(found.mass - payload_mass) / payload_mass
             com_err = float(np.linalg.norm(found.com - np.array(PAYLOAD_COM)))
@@ -243,15 +249,22 @@ def identify_command(args: argparse.Namespace) -> int:
          "limit": 1.0 / 3.0, "unit": "1",
          "met": plans[0].condition_number <= plans[0].random_condition_number / 3.0},
     ]  # fmt: skip
+    measured, predicted = ident.residuals(held.t, held.q, held.tau, v_held, rate=100.0)
     report.update(
+        held_out={  # the report page's shape (docs/report.md)
+            "joints": robot.joint_names,
+            "rms_error": np.sqrt(np.mean((predicted - measured) ** 2, axis=0)).tolist(),
+            "unit": "N·m",
+            "relative_error": errors.tolist(),
+            "urdf_relative_error": urdf_errors.tolist(),
+        },
         held_out_error=errors.tolist(),
         urdf_held_out_error=urdf_errors.tolist(),
-        joints=robot.joint_names,
+        extras={name: ident.extra(name).tolist() for name in ident.extras},
         targets=targets,
         wall_time_s=round(time.perf_counter() - start, 1),
     )
     ident.save(out / "identification.json", report)
-    measured, predicted = ident.residuals(held.t, held.q, held.tau, v_held, rate=100.0)
     _plot_residuals(out / "residuals.png", robot.joint_names,
                     np.arange(measured.shape[0]) / 100.0, measured, predicted)  # fmt: skip
     print(

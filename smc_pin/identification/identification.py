@@ -48,6 +48,7 @@ __all__ = [
 ]
 
 METHODS = ("ls", "wls")
+_METHOD_NAMES = {"wls": "weighted least squares", "ls": "least squares"}
 """`"ls"`: ordinary least squares; `"wls"`: weighted per joint by its residual's σ."""
 
 DEFAULT_CUTOFF = 5.0
@@ -314,10 +315,14 @@ class Identification:
 
     # --- files -----------------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
-        """Every field as JSON-friendly values (`save` writes them)."""
+        """Every field as JSON-friendly values (`save` writes them).
+
+        The top level is what a report page reads (docs/report.md: `robot`, `method`,
+        `condition_number`, ...); the model is under `model` (the base map is not stored: it
+        is found again from the robot when loading, and checked against `base_columns`).
+        """
         robot = self.nominal
-        return {
-            "format": FORMAT,
+        model = {
             "robot": {
                 "name": robot.name,
                 "urdf": None if robot.urdf_path is None else str(robot.urdf_path),
@@ -326,20 +331,26 @@ class Identification:
             },
             "extras": list(self.extras),
             "coulomb_epsilon": self.coulomb_epsilon,
-            "method": self.method,
             "consistent": self.consistent,
-            "physically_consistent": self.physically_consistent,
-            "n_base": self.n_base,
             "base_columns": self.base.columns.tolist(),
-            "base_projection": self.base.projection.tolist(),
             "base_parameters": self.base_parameters.tolist(),
             "standard_parameters": self.standard_parameters.tolist(),
             "std": self.std.tolist(),
             "noise_std": self.noise_std.tolist(),
-            "condition_number": self.condition_number,
             "residual_rms": self.residual_rms.tolist(),
             "n_samples": self.n_samples,
             "cutoff_hz": self.cutoff,
+        }
+        return {
+            "format": FORMAT,
+            "robot": robot.name,
+            "method": _METHOD_NAMES[self.method]
+            + " on the base parameters"
+            + (", physically consistent (pseudo-inertias positive definite)" * self.consistent),
+            "condition_number": self.condition_number,
+            "physically_consistent": self.physically_consistent,
+            "n_base": self.n_base,
+            "model": model,
         }
 
     def save(self, path: str | Path, report: Mapping[str, Any] | None = None) -> Path:
@@ -347,7 +358,7 @@ class Identification:
 
         Args:
             path: the file (`identification.json`).
-            report: further keys to store beside (held-out errors, targets); `load`
+            report: further top-level keys (held-out errors, the payload, `targets`); `load`
                 ignores them.
         """
         data = self.to_dict()
@@ -367,7 +378,8 @@ class Identification:
 
         Raises:
             InputError: not an identification file, or malformed.
-            ConfigurationError: `robot` does not have the stored joints.
+            ConfigurationError: `robot` does not have the stored joints, or its base
+                parameters are not the stored ones (another URDF).
         """
         try:
             data = json.loads(Path(path).read_text(encoding="utf-8"))
@@ -376,7 +388,8 @@ class Identification:
         if not isinstance(data, dict) or data.get("format") != FORMAT:
             raise InputError(f"{path} is not an identification file (format {FORMAT!r})")
         try:
-            stored = data["robot"]
+            model = data["model"]
+            stored = model["robot"]
             if robot is None:
                 robot = _load_nominal(stored)
             if robot.joint_names != list(stored["joints"]):
@@ -384,33 +397,31 @@ class Identification:
                     f"the identification is of the joints {stored['joints']}; the robot given "
                     f"has {robot.joint_names}"
                 )
-            extras = tuple(data["extras"])
-            eps = float(data["coulomb_epsilon"])
-            projection = np.asarray(data["base_projection"], dtype=float)
-            base = BaseParameters(
-                columns=np.asarray(data["base_columns"], dtype=np.int64),
-                projection=projection,
-                rank=int(data["n_base"]),
-                tolerance=1e-8,
-                n_rows=0,
-                residual=0.0,
-            )
+            extras = tuple(model["extras"])
+            eps = float(model["coulomb_epsilon"])
+            regressor = identification_regressor(robot, extras, eps)
+            base = _base_map(regressor)
+            if base.columns.tolist() != list(model["base_columns"]):
+                raise ConfigurationError(
+                    f"{path}: the robot's base parameters are not those identified (another URDF?)"
+                )
+            method = "ls" if str(data["method"]).startswith(_METHOD_NAMES["ls"]) else "wls"
             return cls(
                 nominal=robot,
                 extras=extras,
                 coulomb_epsilon=eps,
-                method=str(data["method"]),
-                consistent=bool(data["consistent"]),
+                method=method,
+                consistent=bool(model["consistent"]),
                 base=base,
-                base_parameters=np.asarray(data["base_parameters"], dtype=float),
-                standard_parameters=np.asarray(data["standard_parameters"], dtype=float),
-                std=np.asarray(data["std"], dtype=float),
-                noise_std=np.asarray(data["noise_std"], dtype=float),
+                base_parameters=np.asarray(model["base_parameters"], dtype=float),
+                standard_parameters=np.asarray(model["standard_parameters"], dtype=float),
+                std=np.asarray(model["std"], dtype=float),
+                noise_std=np.asarray(model["noise_std"], dtype=float),
                 condition_number=float(data["condition_number"]),
-                residual_rms=np.asarray(data["residual_rms"], dtype=float),
-                n_samples=int(data["n_samples"]),
-                cutoff=float(data["cutoff_hz"]),
-                _regressor=identification_regressor(robot, extras, eps),
+                residual_rms=np.asarray(model["residual_rms"], dtype=float),
+                n_samples=int(model["n_samples"]),
+                cutoff=float(model["cutoff_hz"]),
+                _regressor=regressor,
             )
         except (KeyError, TypeError, ValueError) as exc:
             raise InputError(f"{path}: malformed identification ({exc!r})") from None
