@@ -2,18 +2,23 @@
 
 from __future__ import annotations
 
+import asyncio
 import contextlib
+import json
 import os
+import select
 import shutil
 import signal
 import subprocess
 import tempfile
+import time
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-__all__ = ["find_chromium", "require_chromium", "screenshot"]
+__all__ = ["PageLoad", "find_chromium", "load_page", "require_chromium", "screenshot"]
 
 _NAMES = ("chromium", "chromium-browser")
 
@@ -97,3 +102,171 @@ def screenshot(
         pytest.fail(f"chromium wrote no screenshot of {html} (exit {proc.returncode}):\n{log}")
     with Image.open(png) as image:
         return np.asarray(image.convert("RGB"), dtype=float) / 255.0
+
+
+# ------------------------------------------------------------------------------------------
+# loading a page through the DevTools protocol: its load time, console errors and requests
+
+_LOCAL_SCHEMES = ("file:", "data:", "about:", "blob:")
+
+
+@dataclass
+class PageLoad:
+    """What loading a page showed.
+
+    Attributes:
+        load_s: wall time from the navigation to the page's load event [s].
+        errors: console errors, uncaught exceptions and error log entries, as text.
+        requests: every URL the page asked for.
+        png: a screenshot (viewport, or the whole page with `full_page`), or None.
+    """
+
+    load_s: float
+    errors: list[str] = field(default_factory=list)
+    requests: list[str] = field(default_factory=list)
+    png: bytes | None = None
+
+    @property
+    def network(self) -> list[str]:
+        """The requests that would leave the machine (not file:, data:, about:, blob:)."""
+        return [u for u in self.requests if not u.startswith(_LOCAL_SCHEMES)]
+
+
+def _devtools_url(proc: subprocess.Popen[bytes], timeout: float) -> str:
+    """Read chromium's stderr until it prints its DevTools websocket address."""
+    assert proc.stderr is not None
+    deadline = time.monotonic() + timeout
+    seen = b""
+    while time.monotonic() < deadline:
+        ready, _, _ = select.select([proc.stderr], [], [], 0.2)
+        if ready:
+            line = proc.stderr.readline()
+            seen += line
+            if b"DevTools listening on " in line:
+                return line.split(b"DevTools listening on ", 1)[1].strip().decode()
+            if not line and proc.poll() is not None:
+                break
+    pytest.fail(f"chromium printed no DevTools address:\n{seen.decode('utf-8', 'replace')[-2000:]}")
+
+
+async def _drive(
+    ws_url: str, page_url: str, size: tuple[int, int], shot: bool, full_page: bool, timeout: float
+) -> PageLoad:
+    from tornado.websocket import websocket_connect
+
+    conn = await websocket_connect(ws_url, max_message_size=1 << 28)
+    events: list[dict] = []
+    counter = 0
+
+    async def receive(wait: float) -> dict | None:
+        raw = await asyncio.wait_for(conn.read_message(), wait)
+        if raw is None:
+            raise ConnectionError("chromium closed the DevTools connection")
+        return json.loads(raw)
+
+    async def send(method: str, params: dict | None = None, session: str | None = None) -> dict:
+        nonlocal counter
+        counter += 1
+        message: dict = {"id": counter, "method": method, "params": params or {}}
+        if session:
+            message["sessionId"] = session
+        await conn.write_message(json.dumps(message))
+        while True:
+            reply = await receive(timeout)
+            if reply.get("id") == counter:
+                if "error" in reply:
+                    raise RuntimeError(f"{method}: {reply['error']}")
+                return reply.get("result", {})
+            events.append(reply)
+
+    try:
+        target = await send("Target.createTarget", {"url": "about:blank"})
+        attached = await send(
+            "Target.attachToTarget", {"targetId": target["targetId"], "flatten": True}
+        )
+        session = attached["sessionId"]
+        for domain in ("Page", "Runtime", "Log", "Network"):
+            await send(f"{domain}.enable", session=session)
+        metrics = {"width": size[0], "height": size[1], "deviceScaleFactor": 1, "mobile": False}
+        await send("Emulation.setDeviceMetricsOverride", metrics, session)
+        events.clear()
+        start = time.perf_counter()
+        await send("Page.navigate", {"url": page_url}, session)
+        load_s = None
+        deadline = start + timeout
+        while load_s is None:
+            if any(e.get("method") == "Page.loadEventFired" for e in events):
+                load_s = time.perf_counter() - start
+                break
+            event = await receive(max(deadline - time.perf_counter(), 0.01))
+            events.append(event)
+        with contextlib.suppress(asyncio.TimeoutError):  # late console messages
+            settle = time.perf_counter() + 0.5
+            while time.perf_counter() < settle:
+                events.append(await receive(max(settle - time.perf_counter(), 0.01)))
+        png = None
+        if shot:
+            params: dict = {"format": "png"}
+            if full_page:
+                layout = await send("Page.getLayoutMetrics", session=session)
+                height = int(layout["cssContentSize"]["height"])
+                await send(
+                    "Emulation.setDeviceMetricsOverride", {**metrics, "height": height}, session
+                )
+            import base64
+
+            png = base64.b64decode((await send("Page.captureScreenshot", params, session))["data"])
+    finally:
+        conn.close()
+    out = PageLoad(load_s, png=png)
+    for e in events:
+        method, p = e.get("method"), e.get("params", {})
+        if method == "Runtime.consoleAPICalled" and p.get("type") in ("error", "assert"):
+            out.errors.append(
+                " ".join(str(a.get("value", a.get("description"))) for a in p.get("args", []))
+            )
+        elif method == "Runtime.exceptionThrown":
+            out.errors.append(str(p.get("exceptionDetails", {}).get("text")))
+        elif method == "Log.entryAdded" and p.get("entry", {}).get("level") == "error":
+            out.errors.append(str(p["entry"].get("text")))
+        elif method == "Network.requestWillBeSent":
+            out.requests.append(p["request"]["url"])
+    return out
+
+
+def load_page(
+    chromium: str,
+    html: Path,
+    *,
+    size: tuple[int, int] = (1200, 900),
+    screenshot: bool = False,
+    full_page: bool = False,
+    timeout: float = 60.0,
+) -> PageLoad:
+    """Load `html` in headless Chromium over the DevTools protocol and report what happened.
+
+    Measures the time from the navigation to the load event (Chromium already started), and
+    collects console errors, uncaught exceptions and every request the page makes. Chromium
+    runs in its own process group, killed on return.
+    """
+    with tempfile.TemporaryDirectory(prefix="smc_pin_chromium_") as profile:
+        args = [
+            chromium, "--headless", "--no-sandbox", "--disable-gpu", "--use-gl=swiftshader",
+            "--enable-unsafe-swiftshader", "--disable-background-networking", "--no-first-run",
+            "--hide-scrollbars", "--force-device-scale-factor=1", "--remote-debugging-port=0",
+            "--remote-allow-origins=*", f"--user-data-dir={profile}", "about:blank",
+        ]  # fmt: skip
+        proc = subprocess.Popen(
+            args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL,
+            start_new_session=True,
+        )  # fmt: skip
+        try:
+            ws_url = _devtools_url(proc, timeout)
+            url = Path(html).resolve().as_uri()
+            return asyncio.run(
+                asyncio.wait_for(_drive(ws_url, url, size, screenshot, full_page, timeout), timeout)
+            )
+        finally:
+            with contextlib.suppress(ProcessLookupError, PermissionError):
+                os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(timeout=10)

@@ -7,7 +7,7 @@ import sys
 from collections.abc import Sequence
 
 from smc_pin._version import __version__
-from smc_pin.cli import bench, campaign, paper, robots, run, track, tune, validate
+from smc_pin.cli import bench, campaign, paper, report, robots, run, track, tune, validate
 from smc_pin.errors import SmcPinError
 
 __all__ = ["build_parser", "main"]
@@ -29,13 +29,16 @@ def build_parser() -> argparse.ArgumentParser:
     validate.add_parser(subparsers)
     campaign.add_parser(subparsers)
     tune.add_parser(subparsers)
+    report.add_parser(subparsers)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run `smc-pin`; returns the exit code (2 for a usage or smc_pin error)."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    words = list(sys.argv[1:] if argv is None else argv)
+    args = parser.parse_args(words)
+    args.argv = words  # what the command was called with (metrics.json records it)
     if not hasattr(args, "func"):
         parser.print_help()
         return 2

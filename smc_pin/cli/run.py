@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from smc_pin.cli.plant_options import add_plant_arguments, sensor_from_name
+from smc_pin.cli.report import add_report_argument, page_metrics, write_folder_report
 from smc_pin.cli.track import parse_axes
 from smc_pin.cli.viewer import add_viewer_arguments, show_run
 from smc_pin.controllers import CartesianSMC, Controller, JointSMC
@@ -201,6 +202,7 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
         help="do not pin the loop to a CPU nor ask for SCHED_FIFO (the gc is frozen always)",
     )
     add_viewer_arguments(parser, "track.html")
+    add_report_argument(parser)
     parser.set_defaults(func=run)
 
 
@@ -498,6 +500,7 @@ def run(args: argparse.Namespace) -> int:
         "control_dt_s": interface.control_period,
         "realtime_setup": result_run.result.info.get("realtime", {}),
         **run_metrics(result_run, t_after),
+        **page_metrics(args, robot),
     }
     if args.interface == "sim":
         metrics.update(
@@ -540,4 +543,5 @@ def run(args: argparse.Namespace) -> int:
         f"figures to {out}/ in {time.perf_counter() - start:.1f} s"
         + (f"; animation: {html}" if html else "")
     )
+    write_folder_report(args, out)
     return EXIT_CODES[stop.kind]

@@ -13,6 +13,7 @@ import numpy as np
 import pinocchio as pin
 
 from smc_pin.cli.plant_options import add_plant_arguments, sensor_from_name
+from smc_pin.cli.report import add_report_argument, page_metrics, write_folder_report
 from smc_pin.cli.viewer import add_viewer_arguments, show_run
 from smc_pin.errors import ConfigurationError
 from smc_pin.plots import plot_run, plot_task_run
@@ -109,6 +110,7 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     parser.add_argument("--out", type=Path, default=Path("out/track"), help="output folder")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     add_viewer_arguments(parser, "track.html")
+    add_report_argument(parser)
     parser.set_defaults(func=run)
 
 
@@ -174,6 +176,7 @@ def run(args: argparse.Namespace) -> int:
     }
     sensor = sensor_from_name(args.sensor)
     actuator = ActuatorModel.named(args.actuator)
+    metrics.update(page_metrics(args, robot, actuator))
     if args.space == "cartesian":
         kind = args.trajectory or "circle"
         if kind == "sinusoid":
@@ -283,4 +286,5 @@ def run(args: argparse.Namespace) -> int:
         f"wrote {out / 'metrics.json'}, result.npz and {len(figures)} figures to {out}/ in "
         f"{time.perf_counter() - start:.1f} s" + (f"; animation: {html}" if html else "")
     )
+    write_folder_report(args, out)
     return 0

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from smc_pin.cli.report import add_report_argument, write_folder_report
 from smc_pin.plots.tuning import tuning_figures
 from smc_pin.tuning import tune
 
@@ -35,6 +36,7 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
         "--storage", default=None, help="an Optuna storage URL (default: sqlite in DIR)"
     )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_report_argument(parser)
     parser.set_defaults(func=run)
 
 
@@ -58,4 +60,5 @@ def run(args: argparse.Namespace) -> int:
             )
     print(result.verdict)
     print(f"{result.trials} trials ({result.feasible} feasible) in {result.wall_s:.0f} s")
+    write_folder_report(args, args.out)
     return 0

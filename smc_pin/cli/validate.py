@@ -7,6 +7,7 @@ import os
 from pathlib import Path
 
 from smc_pin.benchmarks.validation import run_validation
+from smc_pin.cli.report import add_report_argument, write_folder_report
 from smc_pin.plants import ENGINES
 
 __all__ = ["add_parser", "run"]
@@ -34,6 +35,7 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     )
     parser.add_argument("--arms", nargs="+", default=None, help="arms to run (default: all)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_report_argument(parser)
     parser.set_defaults(func=run)
 
 
@@ -52,4 +54,5 @@ def run(args: argparse.Namespace) -> int:
         shown = "-" if measured is None else f"{measured:.3g}"
         print(f"{'met   ' if target['met'] else 'MISSED'} {target['target']}: {shown}")
     print(f"{len(report['cells'])} cells in {report['elapsed_s']:.0f} s")
+    write_folder_report(args, args.out)
     return 0

@@ -1,6 +1,14 @@
 """Figures of simulation results (matplotlib, headless)."""
 
-from smc_pin.plots.campaign import CAMPAIGN_FIGURES, campaign_figures
+from smc_pin.plots.campaign import (
+    CAMPAIGN_FIGURES,
+    campaign_figures,
+    distribution_figure,
+    paired_figure,
+    perturbation_columns,
+    perturbation_figure,
+    rms_against,
+)
 from smc_pin.plots.cartesian import desired_positions, plot_task_run
 from smc_pin.plots.joint import (
     PAPER_FIGURES,
@@ -10,7 +18,13 @@ from smc_pin.plots.joint import (
     plot_joint_signal,
     plot_run,
 )
-from smc_pin.plots.tuning import TUNING_FIGURES, tuning_figures
+from smc_pin.plots.tuning import (
+    TUNING_FIGURES,
+    history_figure,
+    importances_figure,
+    pareto_figure,
+    tuning_figures,
+)
 
 __all__ = [
     "CAMPAIGN_FIGURES",
@@ -18,11 +32,19 @@ __all__ = [
     "TUNING_FIGURES",
     "campaign_figures",
     "desired_positions",
+    "distribution_figure",
     "envelope",
+    "history_figure",
+    "importances_figure",
+    "paired_figure",
     "paper_figures",
+    "pareto_figure",
+    "perturbation_columns",
+    "perturbation_figure",
     "plot_comparison",
     "plot_joint_signal",
     "plot_run",
     "plot_task_run",
+    "rms_against",
     "tuning_figures",
 ]
