@@ -3,16 +3,31 @@
 from __future__ import annotations
 
 import json
+import os
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 import pytest
 
-from smc_pin.benchmarks import TimingRow, control_energy, headline, serial_chain, timing_targets
+from smc_pin.benchmarks import (
+    RunConditions,
+    TimingRow,
+    check_quiet,
+    control_energy,
+    headline,
+    serial_chain,
+    timing_targets,
+)
+from smc_pin.benchmarks import conditions as conditions_module
+from smc_pin.benchmarks.conditions import writes_readme_figures
 from smc_pin.benchmarks.headline import fmt3
 from smc_pin.benchmarks.timing import REFERENCE, _time, timing_rows
 from smc_pin.cli import main
+from smc_pin.errors import ConfigurationError
 from smc_pin.simulation import SimulationResult
+
+DOCS = Path(__file__).resolve().parent.parent / "docs"
 
 
 def test_bench_quick_writes_json_markdown_and_figures(tmp_path, capsys):
@@ -50,6 +65,77 @@ def test_bench_quick_writes_json_markdown_and_figures(tmp_path, capsys):
         json.dumps(headline(report), ensure_ascii=False)
     )
     assert len(list((tmp_path / "img").glob("bench_*.png"))) == 3  # chains + two cases
+    # the run records its conditions: the load before and after, the CPU, the cores
+    conditions = report["conditions"]
+    assert conditions["cores"] == os.cpu_count() and conditions["cpu_model"]
+    assert len(conditions["load_before"]) == 3 and len(conditions["load_after"]) == 3
+    assert all(x >= 0 for x in conditions["load_before"] + conditions["load_after"])
+    assert f"load average {conditions['load_before'][0]:.2f} before" in markdown
+
+
+def _readme_folder(tmp_path: Path) -> Path:
+    """tmp/docs beside a README that takes its figures from docs/headline.json."""
+    (tmp_path / "README.md").write_text("took <!-- headline: paper_runs -->3<!-- /headline -->\n")
+    docs = tmp_path / "docs"
+    docs.mkdir()
+    return docs
+
+
+def _load(monkeypatch, value: float) -> None:
+    monkeypatch.setattr(conditions_module, "load_average", lambda: (value, value, value))
+
+
+def test_bench_refuses_the_readme_figures_on_a_loaded_machine(tmp_path, monkeypatch, capsys):
+    docs = _readme_folder(tmp_path)
+    assert writes_readme_figures(docs) and not writes_readme_figures(tmp_path / "x" / "out")
+    cores = os.cpu_count() or 1
+    _load(monkeypatch, 0.5 * cores + 0.1)
+    started = []
+    monkeypatch.setattr("smc_pin.benchmarks.report.run_quality", lambda *a, **k: started.append(1))
+    assert main(["bench", "--quiet", "--out", str(docs)]) == 2
+    err = capsys.readouterr().err
+    assert "above" in err and "half the cores" in err and "--force" in err
+    assert started == [] and not (docs / "headline.json").exists()  # nothing ran
+    # a quiet machine passes the guard (and the run starts)
+    _load(monkeypatch, 0.5 * cores)
+    with pytest.raises(TypeError):  # the stub above returns None: the run had started
+        main(["bench", "--quiet", "--out", str(docs)])
+    assert started == [1]
+
+
+def test_headline_only_needs_a_quiet_recorded_run_or_force(tmp_path, capsys):
+    docs = _readme_folder(tmp_path)
+    report = json.loads((DOCS / "bench.json").read_text())
+    report.pop("conditions", None)
+    (docs / "bench.json").write_text(json.dumps(report))
+    args = ["bench", "--headline-only", "--out", str(docs)]
+    assert main(args) == 2 and "records no load average" in capsys.readouterr().err
+    cores = os.cpu_count() or 1
+    for load, code in ((0.5 * cores + 0.5, 2), (0.25 * cores, 0)):
+        report["conditions"] = RunConditions("cpu", cores, (load,) * 3, (load + 1.0,) * 3).as_dict()
+        (docs / "bench.json").write_text(json.dumps(report))
+        assert main(args) == code
+        assert (docs / "headline.json").exists() == (code == 0)
+    (docs / "headline.json").unlink()
+    report["conditions"]["load_before"] = [2.0 * cores] * 3
+    (docs / "bench.json").write_text(json.dumps(report))
+    assert main([*args, "--force"]) == 0 and (docs / "headline.json").exists()
+    # elsewhere than beside a README the guard does not apply
+    out = tmp_path / "elsewhere" / "out"
+    out.mkdir(parents=True)
+    (out / "bench.json").write_text(json.dumps(report))
+    assert main(["bench", "--headline-only", "--out", str(out)]) == 0
+
+
+def test_run_conditions_quiet_and_described():
+    c = RunConditions("AMD EPYC", 2, (0.8, 0.5, 0.3), (1.9, 1.0, 0.5))
+    assert c.quiet_before and c.quiet_after  # after: less the benchmark's own process
+    assert not RunConditions("x", 2, (1.2, 1.0, 1.0)).quiet_before
+    assert not RunConditions("x", 2, (0.2, 0.2, 0.2), (2.3, 1, 1)).quiet_after
+    assert c.describe() == "AMD EPYC, 2 cores, load average 0.80 before and 1.90 after"
+    assert RunConditions.from_dict(c.as_dict()) == c
+    with pytest.raises(ConfigurationError, match=r"rose to 2\.30"):
+        check_quiet(RunConditions("x", 2, (0.2, 0.2, 0.2), (2.3, 1, 1)), "test")
 
 
 def test_timing_rows_take_the_median_round_ratio():

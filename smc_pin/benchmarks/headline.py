@@ -150,6 +150,12 @@ def headline(report: Mapping[str, Any]) -> dict[str, Any]:
         add("paper_wall_max_s", max(walls), f"{max(walls):.1f}", None, "slowest run [s]")
         cond("paper_runs", len(walls), "runs of smc-pin paper timed")
         cond("cores", cores, "cores of the machine")
+        conditions = report.get("conditions")
+        if conditions:
+            before, after = conditions["load_before"][0], (conditions["load_after"] or [None])[0]
+            add("load_before", before, f"{before:.2f}", None, "1-minute load average at the start")
+            if after is not None:
+                add("load_after", after, f"{after:.2f}", None, "1-minute load average at the end")
         add("paper_table", None, paper["table"], None, "the table smc-pin paper prints")
         metrics = paper["metrics"]
         details["paper_metrics"] = metrics

@@ -7,6 +7,7 @@ import json
 from pathlib import Path
 
 from smc_pin.benchmarks import run_bench, write_headline
+from smc_pin.benchmarks.conditions import RunConditions, check_quiet, writes_readme_figures
 from smc_pin.errors import ConfigurationError
 
 __all__ = ["add_parser", "run"]
@@ -29,6 +30,12 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
         help="rewrite OUT/headline.json (the README's figures) from OUT/bench.json; run nothing",
     )
     parser.add_argument(
+        "--force",
+        action="store_true",
+        help="write the README's figures (OUT/headline.json beside a README) even when the "
+        "load average was above half the cores",
+    )
+    parser.add_argument(
         "--baseline",
         type=Path,
         default=None,
@@ -45,11 +52,22 @@ def run(args: argparse.Namespace) -> int:
         if not source.is_file():
             raise ConfigurationError(f"--headline-only reads {source}, which does not exist")
         report = json.loads(source.read_text(encoding="utf-8"))
+        if writes_readme_figures(args.out) and not args.force:
+            recorded = report.get("conditions")
+            if not recorded:
+                raise ConfigurationError(
+                    f"{source} records no load average (a run before the conditions were "
+                    "kept): rerun smc-pin bench on a quiet machine, or --force"
+                )
+            check_quiet(RunConditions.from_dict(recorded), f"--headline-only from {source}")
         write_headline(report, args.out)
         print(f"wrote {args.out / 'headline.json'} from {source}")
         return 0
     log = (lambda _msg: None) if args.quiet else (lambda msg: print(msg, flush=True))
-    report = run_bench(args.out, quick=args.quick, log=log, baseline=args.baseline)
+    quiet = writes_readme_figures(args.out) and not args.force
+    report = run_bench(
+        args.out, quick=args.quick, log=log, baseline=args.baseline, require_quiet=quiet
+    )
     elapsed = report["elapsed_s"]
     print(
         f"wrote {args.out / 'bench.json'}, {args.out / 'benchmarks.md'} and "
