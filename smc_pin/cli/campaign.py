@@ -93,12 +93,12 @@ def replay(out: Path, key: str) -> int:
         f"episode {recorded['key']}: {episode.robot} {episode.controller} {episode.plant} "
         f"{episode.sensing}, draw {episode.draw}"
     )
-    print(f"{'':>18} {'recorded':>12} {'replayed':>12}")
+    print(f"{'':>18} {'recorded':>14} {'replayed':>14}")
     for column in ("status", *METRIC_COLUMNS):
         a, b = recorded.get(column), again.get(column)
-        shown = [f"{v:.6g}" if isinstance(v, float) and not math.isnan(v) else str(v)
+        shown = [f"{v:.8g}" if isinstance(v, float) and not math.isnan(v) else str(v)
                  for v in (a, b)]  # fmt: skip
-        print(f"{column:>18} {shown[0]:>12} {shown[1]:>12}")
+        print(f"{column:>18} {shown[0]:>14} {shown[1]:>14}")
     if again["message"]:
         print(f"message: {again['message']}")
     return 0

@@ -96,9 +96,10 @@ def page_metrics(
         "command": shlex.join(["smc-pin", *getattr(args, "argv", [])]),
         "joint_names": list(robot.joint_names),
     }
-    if actuator is not None and actuator.effort_limit is not None:
-        drive = np.broadcast_to(np.asarray(actuator.effort_limit, dtype=float), effort.shape)
-        effort = np.where(effort > 0, np.minimum(effort, drive), drive)
+    drive = None if actuator is None else actuator.effort_limit
+    if drive is not None and np.size(drive) in (1, effort.size):
+        drive_limit = np.broadcast_to(np.asarray(drive, dtype=float), effort.shape)
+        effort = np.where(effort > 0, np.minimum(effort, drive_limit), drive_limit)
     out["effort_limit"] = [float(e) for e in effort] if np.all(effort > 0) else None
     if actuator is not None and actuator.torque_rate_limit is not None:
         rate = np.asarray(actuator.torque_rate_limit, dtype=float)
