@@ -657,14 +657,26 @@ def test_cli_track_cartesian_writes_the_paths(tmp_path):
     objects = set_objects(commands)
     desired = objects["/meshcat/smc_pin/paths/desired"]
     actual = objects["/meshcat/smc_pin/paths/actual"]
-    for obj in (desired, actual):
-        assert obj["object"]["type"] == "Line"
+    for obj in (desired, actual):  # tubes: a width in metres, legible at any zoom
+        assert obj["object"]["type"] == "Mesh"
+        assert obj["materials"][0]["type"] == "MeshBasicMaterial"
     points = line_points(desired)
-    assert len(points) > 100
-    np.testing.assert_allclose(points[:, 1], points[0, 1], atol=1e-6)  # in the x-z plane
+    assert len(points) > 800  # 8 vertices a ring
+    indices = [o["geometries"][0]["data"]["index"]["array"] for o in (desired, actual)]
+    faces = [len(a.data if isinstance(a, umsgpack.Ext) else bytes(a)) for a in indices]
+    assert faces[1] < 0.7 * faces[0]  # the actual path is dashed
+    width = 0.03 * 0.2  # PATH_WIDTH_SHARE of the circle's extent
+    rings = points.reshape(-1, 8, 3).mean(axis=1)  # each ring's centre: a point of the path
+    np.testing.assert_allclose(rings[:, 1], rings[0, 1], atol=1e-6)  # in the x-z plane
     extent = points.max(axis=0) - points.min(axis=0)
-    np.testing.assert_allclose(extent[[0, 2]], [0.2, 0.2], atol=5e-3)  # a circle, radius 0.1
-    np.testing.assert_allclose(line_points(actual), points, atol=5e-3)  # tracked closely
+    # a circle of radius 0.1 in the x-z plane, widened by the tube
+    np.testing.assert_allclose(extent[[0, 2]], [0.2 + width, 0.2 + width], atol=5e-3)
+    np.testing.assert_allclose(extent[1], width, rtol=0.05)
+    inner = line_points(actual)
+    np.testing.assert_allclose(np.ptp(inner, axis=0)[1], 1.6 * width, rtol=0.05)
+    inner_rings = inner.reshape(-1, 8, 3).mean(axis=1)
+    n = min(len(inner_rings), len(rings))
+    np.testing.assert_allclose(inner_rings[:n], rings[:n], atol=5e-3)  # tracked closely
     assert not any(p.startswith("/meshcat/smc_pin/ghost/") for p in objects)  # Cartesian run
     assert any(c["type"] == "set_animation" for c in commands)
     assert running_servers() == []

@@ -15,18 +15,29 @@ from smc_pin.viz.server import MeshcatServer
 __all__ = ["build_scene", "play_live", "write_html"]
 
 
+#: the desired path's tube diameter, as a share of the path's extent
+PATH_WIDTH_SHARE = 0.03
+
+
 def build_scene(robot: Robot, result: SimulationResult, viewer: object) -> RobotScene:
     """A scene of `robot` with the ghost (joint runs) or the task paths (Cartesian runs).
 
-    The camera is aimed at the centre of the motion and frames it (`RobotScene.frame_motion`).
+    The paths are tubes (`RobotScene.add_path` with a width): the desired one orange,
+    `PATH_WIDTH_SHARE` of the path's extent across, the actual one blue, dashed and 1.6 times
+    as wide around it, so both show even where they coincide. The camera is aimed at
+    the centre of the motion and frames it (`RobotScene.frame_motion`).
     """
     joint_run = bool(np.all(np.isfinite(result.q_d)))
     scene = RobotScene(robot, viewer, ghost=joint_run)
     if result.x.shape[1] == 3 and result.x_error.shape[1] > 0:
         from smc_pin.plots import desired_positions
 
-        scene.add_path("desired", desired_positions(result), color=0xFF8800)
-        scene.add_path("actual", result.x, color=0x2266FF)
+        desired = desired_positions(result)
+        finite = desired[np.all(np.isfinite(desired), axis=1)]
+        extent = float(np.max(np.ptp(finite, axis=0))) if len(finite) else 0.0
+        width = max(PATH_WIDTH_SHARE * extent, 1e-3)
+        scene.add_path("desired", desired, color=0xFF8800, width=width)
+        scene.add_path("actual", result.x, color=0x2266FF, width=1.6 * width, dashes=30)
     scene.display(result.q[0], result.q_d[0] if joint_run else None)
     scene.frame_motion(scene.swept_points(result))
     return scene

@@ -19,13 +19,14 @@ import pinocchio as pin
 from smc_pin.robot import Robot
 from smc_pin.simulation import SimulationResult
 
-__all__ = ["RobotScene", "primitive_geometry"]
+__all__ = ["RobotScene", "primitive_geometry", "tube_mesh"]
 
 _LINK_COLOR = np.array([0.85, 0.55, 0.15, 1.0])
 _MASS_COLOR = np.array([0.25, 0.25, 0.3, 1.0])
 _GHOST_COLOR = [0.2, 0.55, 1.0, 0.35]
 _FOV_DEG = 75.0  # meshcat's default camera: vertical field of view
 _ASPECT = 4.0 / 3.0  # the page's width / height assumed for framing
+TUBE_POINTS = 600  # the most points a tube path keeps
 
 
 def _segment(a: np.ndarray, b: np.ndarray) -> pin.SE3:
@@ -89,6 +90,49 @@ def primitive_geometry(robot: Robot, radius: float = 0.025) -> pin.GeometryModel
             obj.meshColor = _MASS_COLOR
             geometry.addGeometryObject(obj)
     return geometry
+
+
+def tube_mesh(
+    points: npt.ArrayLike, radius: float, sides: int = 8, dash: int | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """A tube of `radius` [m] around the polyline `points` `(N, 3)`: its vertices and faces.
+
+    A line drawn by WebGL is one pixel wide whatever its material asks; a tube has a width
+    in metres, so a path stays legible at any zoom. Each point gets a ring of `sides`
+    vertices in the plane normal to the path, the frame carried along by parallel transport
+    (no twist); consecutive rings are joined by two triangles per side. With `dash`, only
+    every other run of `dash` segments is closed: a dashed tube.
+
+    Returns:
+        `(vertices (N·sides, 3) [m], faces (2·(N−1)·sides, 3) vertex indices)`.
+    """
+    pts = np.asarray(points, dtype=float).reshape(-1, 3)
+    keep = np.concatenate([[True], np.linalg.norm(np.diff(pts, axis=0), axis=1) > 1e-9])
+    pts = pts[keep]
+    tangents = np.gradient(pts, axis=0)
+    tangents /= np.maximum(np.linalg.norm(tangents, axis=1, keepdims=True), 1e-12)
+    helper = np.array([0.0, 0.0, 1.0]) if abs(tangents[0, 2]) < 0.9 else np.array([1.0, 0, 0])
+    normal = np.cross(tangents[0], helper)
+    normal /= np.linalg.norm(normal)
+    angles = 2.0 * np.pi * np.arange(sides) / sides
+    rings = []
+    for k in range(len(pts)):
+        if k:  # parallel transport: remove the new tangent's component
+            normal = normal - (normal @ tangents[k]) * tangents[k]
+            normal /= max(float(np.linalg.norm(normal)), 1e-12)
+        binormal = np.cross(tangents[k], normal)
+        ring = np.cos(angles)[:, None] * normal + np.sin(angles)[:, None] * binormal
+        rings.append(pts[k] + radius * ring)
+    vertices = np.concatenate(rings)
+    faces = []
+    for k in range(len(pts) - 1):
+        if dash is not None and (k // dash) % 2:
+            continue
+        a, b = k * sides, (k + 1) * sides
+        for j in range(sides):
+            j1 = (j + 1) % sides
+            faces += [(a + j, b + j, b + j1), (a + j, b + j1, a + j1)]
+    return vertices, np.asarray(faces, dtype=np.int64).reshape(-1, 3)
 
 
 class RobotScene:
@@ -165,18 +209,27 @@ class RobotScene:
             points.extend(data.oMf[f].translation.copy() for f in range(model.nframes))
         return np.asarray(points, dtype=float)
 
-    def frame_motion(self, points: npt.ArrayLike, fill: float = 0.5) -> np.ndarray:
+    def frame_motion(
+        self,
+        points: npt.ArrayLike,
+        fill: float = 0.5,
+        aspect: float = _ASPECT,
+        margin: float = 0.1,
+        direction: npt.ArrayLike | None = None,
+    ) -> np.ndarray:
         """Centre the view on `points` `(N, 3)` [m] and fit them to `fill` of it.
 
         meshcat's orbit controls always look at the world origin of the page (moving
         `/Cameras/default` moves the eye, not what it looks at), so the scene is shifted
         instead: `/meshcat` (everything drawn here) and `/Axes` by minus the centre of the
         points' bounding box. The eye goes along `default_eye`'s direction, at the distance
-        where the points' extent across the view (plus 5 cm for the links' thickness) is
-        `fill` of the view's height (vertical field of view 75°) or of its width (a 4:3
-        page): `d = extent / (2 · fill · tan 37.5°)`. The floor grid goes 1 cm below the
+        where the points' extent across the view (plus `margin`, 10 cm by default, for the
+        links' thickness) is `fill` of the view's height (vertical field of view 75°) or of
+        its width (`aspect`: width ÷ height of the page, 4:3 by default):
+        `d = extent / (2 · fill · tan 37.5°)`. The floor grid goes 1 cm below the
         lowest point; for a planar motion (all points in one plane, the paper's arm) it is
-        hidden, so that the arm is not drawn through it.
+        hidden, so that the arm is not drawn through it. `direction` `(3,)` puts the eye
+        along another direction from the centre (a path seen from above).
 
         Returns:
             The centre `(3,)` [m, world], now at the middle of the view.
@@ -187,16 +240,16 @@ class RobotScene:
         pts = pts[np.all(np.isfinite(pts), axis=1)]
         low, high = pts.min(axis=0), pts.max(axis=0)
         centre = 0.5 * (low + high)
-        view = self.default_eye(self.robot)
+        view = self.default_eye(self.robot) if direction is None else np.asarray(direction, float)
         view = view / np.linalg.norm(view)
         right = np.cross(np.array([0.0, 0.0, 1.0]), view)
         right /= np.linalg.norm(right)
         up = np.cross(view, right)
         offsets = pts - centre
-        height = float(np.ptp(offsets @ up)) + 0.1
-        width = float(np.ptp(offsets @ right)) + 0.1
+        height = float(np.ptp(offsets @ up)) + margin
+        width = float(np.ptp(offsets @ right)) + margin
         half_tan = math.tan(math.radians(_FOV_DEG / 2.0))
-        distance = max(height, width / _ASPECT) / (2.0 * fill * half_tan)
+        distance = max(height, width / aspect) / (2.0 * fill * half_tan)
         distance += 0.5 * float(np.ptp(offsets @ view))  # the near side of the volume
         self.set_camera(distance * view)
         shift = tf.translation_matrix(-centre)
@@ -236,17 +289,48 @@ class RobotScene:
             qg = qa if q_ghost is None else np.asarray(q_ghost, dtype=float)
             self._ghost.display(qg if np.all(np.isfinite(qg)) else qa)
 
-    def add_path(self, name: str, points: npt.ArrayLike, color: int = 0xFF8800) -> None:
-        """A polyline through `points` `(N, 3)` [m] (world frame), e.g. a frame's path."""
+    def add_path(
+        self,
+        name: str,
+        points: npt.ArrayLike,
+        color: int = 0xFF8800,
+        width: float | None = None,
+        opacity: float = 1.0,
+        dashes: int | None = None,
+    ) -> None:
+        """A path through `points` `(N, 3)` [m] (world frame), e.g. a frame's path.
+
+        Args:
+            name: the node's name under `root/paths`.
+            points: the path; rows that are not finite are skipped.
+            color: its colour (0xRRGGBB).
+            width: a tube of this diameter [m] (`tube_mesh`, unlit so its colour is exact),
+                legible at any zoom; None: a WebGL line, one pixel wide.
+            opacity: below 1, the tube is translucent.
+            dashes: a dashed tube of about this many dashes (None: solid).
+
+        A tube keeps at most `TUBE_POINTS` of the points, evenly spaced in index (a 6 s run
+        at 1 kHz has 6,000).
+        """
         import meshcat.geometry as g
 
         pts = np.asarray(points, dtype=float)
         pts = pts[np.all(np.isfinite(pts), axis=1)]
         if len(pts) < 2:
             return
-        self.viewer[f"{self.root}/paths/{name}"].set_object(
-            g.Line(g.PointsGeometry(pts.T.astype(np.float32)), g.LineBasicMaterial(color=color))
+        node = self.viewer[f"{self.root}/paths/{name}"]
+        if width is None:
+            points32 = pts.T.astype(np.float32)
+            node.set_object(g.Line(g.PointsGeometry(points32), g.LineBasicMaterial(color=color)))
+            return
+        keep = np.unique(np.linspace(0, len(pts) - 1, min(len(pts), TUBE_POINTS)).round())
+        pts = pts[keep.astype(int)]
+        dash = None if dashes is None else max(1, len(pts) // (2 * dashes))
+        vertices, faces = tube_mesh(pts, 0.5 * float(width), dash=dash)
+        material = g.MeshBasicMaterial(
+            color=color, opacity=opacity, transparent=opacity < 1.0, depthWrite=opacity >= 1.0
         )
+        node.set_object(g.TriangularMeshGeometry(vertices, faces), material)
 
     def animation(self, result: SimulationResult, fps: float = 30.0, speed: float = 1.0) -> Any:
         """A meshcat `Animation` of `result`, subsampled to `fps` frames per second of play.
