@@ -325,7 +325,8 @@ def auto_joint_gains(
     With an `actuator` that limits the torque rate (`ActuatorModel.franka()`), the law is made
     rate-aware (docs/gains.md, "Rate-aware gains"): the torque is a state that moves by at most
     `τ̇_max T` per period from the torque held; per joint, the observer bandwidth and `K_d`
-    are those of `rate_aware_design` (the encoder noise kept to a tenth of the rate budget),
+    are those of `rate_aware_design` (the encoder noise kept to `NOISE_SHARE`, a fifth, of the
+    rate budget),
     with `Λ_j = 0.3 k_j` and the layer bandwidth at the smallest `k_j`; the observer is always
     built (exact sensing included: it supplies the disturbance estimate) and its disturbance
     estimate fed forward (`− M(q) ŵ`); the reaching velocity is bounded at

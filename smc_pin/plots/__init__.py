@@ -4,10 +4,10 @@ from smc_pin.plots.campaign import (
     CAMPAIGN_FIGURES,
     campaign_figures,
     distribution_figure,
+    metrics_against,
     paired_figure,
     perturbation_columns,
     perturbation_figure,
-    rms_against,
 )
 from smc_pin.plots.cartesian import desired_positions, plot_task_run
 from smc_pin.plots.joint import (
@@ -36,6 +36,7 @@ __all__ = [
     "envelope",
     "history_figure",
     "importances_figure",
+    "metrics_against",
     "paired_figure",
     "paper_figures",
     "pareto_figure",
@@ -45,6 +46,5 @@ __all__ = [
     "plot_joint_signal",
     "plot_run",
     "plot_task_run",
-    "rms_against",
     "tuning_figures",
 ]

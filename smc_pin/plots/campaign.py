@@ -28,14 +28,15 @@ __all__ = [
     "PAIRED_FIGURE",
     "campaign_figures",
     "distribution_figure",
+    "metrics_against",
     "paired_figure",
     "paired_ratios",
     "perturbation_columns",
     "perturbation_figure",
-    "rms_against",
 ]
 
-#: file name → (column, label, binned) of the RMS-against figures `campaign_figures` writes
+#: file name → (column, label, binned) of the figures against a perturbation `campaign_figures`
+#: writes (`metrics_against`)
 CAMPAIGN_FIGURES: dict[str, tuple[str, str, bool]] = {
     "rms_vs_payload.png": ("payload_kg", "payload [kg]", True),
     "rms_vs_delay.png": ("delay_periods", "added delay [control periods]", False),
@@ -87,42 +88,61 @@ def _positive(y: np.ndarray) -> np.ndarray:
     return out
 
 
-def rms_against(episodes: pd.DataFrame, column: str, label: str, binned: bool) -> Figure:
-    """RMS against one drawn perturbation: one panel per robot, engine and sensing.
+def metrics_against(
+    episodes: pd.DataFrame,
+    column: str,
+    label: str,
+    binned: bool,
+    metrics: Sequence[str] = ("rms", "chattering"),
+) -> Figure:
+    """Metrics against one drawn perturbation: a column per law, a curve per engine × sensing.
 
-    Each law's episodes are faint points and their median per bin a curve (`binned`: 6 equal
-    bins of the drawn range; else per distinct value). Panels share both axes. Diverged and
-    failed episodes are left out (the summary counts them).
+    One row per metric (RMS, the chattering index), one column per robot, space and law; in
+    each panel one curve (binned medians; `binned`: 6 equal bins of the drawn range, else per
+    distinct value) per engine and sensing, the episodes as faint points. A row shares its
+    y axis and every panel the x axis, so the engines and the sensings of a law are compared
+    on the same axes, curve over curve. Failed and diverged episodes are left out.
     """
     ok = _ok(episodes)
-    panels = list(ok.groupby(_PANEL, sort=False))
-    cols = min(max(len(panels), 1), 4)
-    rows = -(-max(len(panels), 1) // cols)
-    fig = Figure(figsize=(3.6 * cols + 0.6, 3.0 * rows + 0.6), layout="constrained")
-    axes = fig.subplots(rows, cols, squeeze=False, sharex=True, sharey=True)
-    for ax in axes.flat[len(panels) :]:
-        ax.set_visible(False)
-    colors = _colors(list(dict.fromkeys(ok["controller"])))
-    for ax, (panel, group) in zip(axes.flat, panels, strict=False):
-        unit = str(group["unit"].iloc[0])
-        for ctrl, runs in group.groupby("controller", sort=False):
-            x = runs[column].to_numpy(dtype=float)
-            y = _positive(runs["rms"].to_numpy(dtype=float))
-            color = colors[ctrl]
-            ax.plot(*_curve(x, y, binned), marker="o", ms=3, lw=1.6, color=color, label=ctrl)
-            ax.scatter(x, y, s=5, alpha=0.25, color=color, lw=0)
-        ax.axhline(0.5 if unit == "deg" else 1.0, color="k", lw=0.8, ls="--")
-        ax.set_yscale("log")
-        ax.set_title(" · ".join(str(p) for p in panel), fontsize=9)
-        ax.grid(True, which="both", alpha=0.3)
-    for ax in axes[-1]:
-        ax.set_xlabel(label)
-    for ax in axes[:, 0]:
-        unit = str(ok["unit"].iloc[0]) if len(ok) else ""
-        ax.set_ylabel(f"RMS [{unit}]")
-    if len(ok):
-        axes.flat[0].legend(fontsize=7)
-        fig.suptitle(f"RMS over {_window(ok)}; dashed: the success limit", fontsize=9)
+    metrics = [m for m in metrics if m in ok.columns]
+    laws = list(ok.groupby([*_GROUP, "controller"], sort=False)) or [(("—", "—", "—"), ok)]
+    variants = _variants(ok)
+    colors = _colors(variants)
+    styles = ("-", "--", ":", "-.")
+    fig = Figure(figsize=(3.1 * len(laws) + 0.8, 2.7 * len(metrics) + 0.9), layout="constrained")
+    axes = fig.subplots(len(metrics), len(laws), squeeze=False, sharex=True, sharey="row")
+    for c, (law, group) in enumerate(laws):
+        unit = str(group["unit"].iloc[0]) if len(group) else ""
+        for r, metric in enumerate(metrics):
+            ax = axes[r, c]
+            for k, variant in enumerate(variants):
+                runs = group[(group["plant"] == variant[0]) & (group["sensing"] == variant[1])]
+                if not len(runs):
+                    continue
+                x = runs[column].to_numpy(dtype=float)
+                y = _positive(runs[metric].to_numpy(dtype=float))
+                color = colors[variant]
+                ax.scatter(x, y, s=4, alpha=0.2, color=color, lw=0)
+                ax.plot(*_curve(x, y, binned), ls=styles[k % len(styles)], marker="o", ms=3,
+                        lw=1.5, color=color, label=" · ".join(variant))  # fmt: skip
+            if metric == "rms":
+                ax.axhline(0.5 if unit == "deg" else 1.0, color="k", lw=0.8, ls="--")
+            ax.set_yscale("log")
+            ax.grid(True, which="both", alpha=0.3)
+            if r == 0:
+                ax.set_title(" · ".join(str(p) for p in law), fontsize=9)
+            if c == 0:
+                name = METRICS.get(metric, metric)
+                ax.set_ylabel(f"{name} [{unit}]" if metric in ("rms", "max") else name)
+            if r == len(metrics) - 1:
+                ax.set_xlabel(label)
+    handles, names = axes[0, 0].get_legend_handles_labels()
+    if handles:
+        fig.legend(handles, names, loc="outside lower center", ncols=len(names), fontsize=8)
+    fig.suptitle(
+        f"over {_window(ok)}; one curve per engine and sensing (dashed: the success limit)",
+        fontsize=9,
+    )
     return fig
 
 
@@ -142,38 +162,41 @@ def perturbation_columns(episodes: pd.DataFrame) -> list[str]:
     return out
 
 
-def perturbation_figure(episodes: pd.DataFrame, metric: str = "rms") -> Figure:
-    """`metric` against every drawn perturbation: one row per robot and space, one column each.
+def perturbation_figure(episodes: pd.DataFrame, metric: str = "rms", columns: int = 3) -> Figure:
+    """`metric` against every drawn perturbation: a panel per robot, space and perturbation.
 
     One curve per law (binned medians of every engine and sensing together: `paired_figure`
-    shows how close those are), the episodes as faint points; a row shares its y axis.
+    shows how close those are), the episodes as faint points; `columns` panels a row, the
+    panels of a robot and space on one y axis.
     """
     ok = _ok(episodes)
-    columns = perturbation_columns(episodes) or ["draw"]
+    drawn = perturbation_columns(episodes) or ["draw"]
     groups = list(ok.groupby(_GROUP, sort=False)) or [(("—", "—"), ok)]
-    fig = Figure(
-        figsize=(min(2.9 * len(columns), 15.0) + 0.6, 2.7 * len(groups) + 0.7),
-        layout="constrained",
-    )
-    axes = fig.subplots(len(groups), len(columns), squeeze=False, sharey="row")
+    panels = [(g, column) for g in range(len(groups)) for column in drawn]
+    cols = min(columns, len(panels))
+    rows = -(-len(panels) // cols)
+    fig = Figure(figsize=(3.7 * cols + 0.5, 2.8 * rows + 0.7), layout="constrained")
+    axes = fig.subplots(rows, cols, squeeze=False, sharey=len(groups) == 1)
+    for ax in axes.flat[len(panels) :]:
+        ax.set_visible(False)
     colors = _colors(list(dict.fromkeys(ok["controller"])))
-    for r, (name, group) in enumerate(groups):
+    for ax, (g, column) in zip(axes.flat, panels, strict=False):
+        name, group = groups[g]
         unit = str(group["unit"].iloc[0]) if len(group) else ""
-        for c, column in enumerate(columns):
-            ax = axes[r, c]
-            for ctrl, runs in group.groupby("controller", sort=False):
-                x = runs[column].to_numpy(dtype=float)
-                y = _positive(runs[metric].to_numpy(dtype=float))
-                binned = runs[column].nunique() > 8
-                ax.scatter(x, y, s=4, alpha=0.2, color=colors[ctrl], lw=0)
-                ax.plot(*_curve(x, y, binned), marker="o", ms=3, color=colors[ctrl], label=ctrl)
-            ax.set_yscale("log")
-            ax.grid(True, which="both", alpha=0.3)
-            ax.set_xlabel(column)
-            if c == 0:
-                ax.set_ylabel(f"{metric} [{unit}] · {' '.join(str(n) for n in name)}", fontsize=9)
-    if len(ok):
-        axes[0, 0].legend(fontsize=7)
+        for ctrl, runs in group.groupby("controller", sort=False):
+            x = runs[column].to_numpy(dtype=float)
+            y = _positive(runs[metric].to_numpy(dtype=float))
+            ax.scatter(x, y, s=4, alpha=0.2, color=colors[ctrl], lw=0)
+            binned = runs[column].nunique() > 8
+            ax.plot(*_curve(x, y, binned), marker="o", ms=3, color=colors[ctrl], label=ctrl)
+        ax.set_yscale("log")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.set_xlabel(column)
+        where = f" · {' '.join(str(n) for n in name)}" if len(groups) > 1 else ""
+        ax.set_ylabel(f"{metric} [{unit}]{where}", fontsize=9)
+    handles, names = axes.flat[0].get_legend_handles_labels()
+    if handles:
+        fig.legend(handles, names, loc="outside lower center", ncols=len(names), fontsize=8)
     fig.suptitle(f"{metric} over {_window(ok)}: medians per bin", fontsize=9)
     return fig
 
@@ -266,6 +289,16 @@ def distribution_figure(
     return fig
 
 
+def _plain_ticks(ax: Any) -> None:
+    """Tick labels as plain numbers (0.99, 1.01) on a log axis that spans under a decade."""
+    from matplotlib.ticker import NullFormatter, ScalarFormatter
+
+    low, high = ax.get_ylim()
+    if low > 0 and high / low < 10:
+        ax.yaxis.set_major_formatter(ScalarFormatter(useOffset=False))
+        ax.yaxis.set_minor_formatter(NullFormatter())
+
+
 def _box(x: float, width: float, low: float, high: float, color: str) -> Any:
     from matplotlib.patches import Rectangle
 
@@ -337,6 +370,7 @@ def paired_figure(episodes: pd.DataFrame, metrics: Sequence[str] = ("rms", "chat
                 labels.append(f"{ctrl}\nmedian {med:.3g}")
             ax.axhline(1.0, color="k", lw=0.8, ls="--")
             ax.set_yscale("log")
+            _plain_ticks(ax)
             ax.set_xticks(range(len(labels)), labels, fontsize=7.5)
             ax.set_xlim(-0.6, len(labels) - 0.4)
             ax.grid(True, axis="y", which="both", alpha=0.3)
@@ -367,7 +401,7 @@ def campaign_figures(episodes: pd.DataFrame, out_dir: str | Path) -> list[Path]:
         if column not in episodes.columns:
             continue
         written.append(folder / name)
-        rms_against(episodes, column, label, binned).savefig(written[-1], dpi=100)
+        metrics_against(episodes, column, label, binned).savefig(written[-1], dpi=100)
     if any(paired_ratios(episodes, axis, "rms") for axis in _COMPARED):
         written.append(folder / PAIRED_FIGURE)
         paired_figure(episodes).savefig(written[-1], dpi=100)

@@ -18,11 +18,11 @@ from smc_pin.campaign.result import COMBINATION, SUCCESS_LIMITS, summarize
 from smc_pin.plots.campaign import (
     METRICS,
     distribution_figure,
+    metrics_against,
     paired_figure,
     paired_ratios,
     perturbation_columns,
     perturbation_figure,
-    rms_against,
 )
 from smc_pin.report.base import ReportKind, read_json
 from smc_pin.report.page import ReportPage, Target, code, figure_html, fmt, table_html
@@ -140,14 +140,14 @@ class CampaignReport(ReportKind):
         sec = page.section(
             "Per perturbation",
             "RMS against each drawn perturbation (every engine and sensing pooled; the next "
-            "section compares those). Then RMS against the payload per engine and sensing, "
-            "panels on shared axes.",
+            "figure and section compare those). Then RMS and chattering against the payload, "
+            "a column per law and a curve per engine and sensing, on shared axes.",
         )
         sec.add(figure_html(perturbation_figure(episodes), "RMS per perturbation", dpi=90))
         column = "payload_kg" if "payload_kg" in perturbation_columns(episodes) else None
         if column:
-            fig = rms_against(episodes, column, "payload [kg]", True)
-            sec.add(figure_html(fig, "RMS against payload per engine and sensing", dpi=90))
+            fig = metrics_against(episodes, column, "payload [kg]", True)
+            sec.add(figure_html(fig, "RMS and chattering against payload", dpi=90))
 
     @staticmethod
     def _paired(page: ReportPage, episodes: Any) -> None:
