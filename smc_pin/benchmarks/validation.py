@@ -12,9 +12,9 @@ the observer removes.
 Joint scenario (the `auto` target): per-joint sinusoids of 0.4 rad at 0.25 Hz about the middle
 of the ranges from a 0.1 rad error, an unknown 2 kg point mass 5 cm past the last joint (the
 paper arm: the paper's 0.5 kg load at the tip of link 2), control at 1 kHz, the engine at
-10 kHz (at 500 Hz: 5 kHz, a tenth of the period); worst-joint RMS and max error over `t ≥ 3 s` of 6 s. Cartesian: a 5 cm-radius circle at
-0.5 Hz from `home`, pose mode, an unknown 1 kg payload; position RMS and max over `t ≥ 2 s`
-of 5 s.
+10 kHz (at 500 Hz: 5 kHz, a tenth of the period); worst-joint RMS and max error over
+`t ≥ 3 s` of 6 s. Cartesian: a 5 cm-radius circle at 0.5 Hz from `home`, pose mode, an
+unknown 1 kg payload; position RMS and max over `t ≥ 2 s` of 5 s.
 
 Every cell drives the arm through a drive with a torque-rate limit of 1000 N·m/s (libfranka's
 `kMaxTorqueRate`; Panda: `ActuatorModel.franka()`, 87/12 N·m), applied on the plant's side, and
