@@ -26,6 +26,7 @@ __all__ = [
     "Target",
     "badge",
     "code",
+    "details",
     "figure_html",
     "fmt",
     "image_html",
@@ -192,6 +193,11 @@ def badge(met: bool | None) -> str:
     )
 
 
+def details(summary: str, block: str) -> str:
+    """`block` folded under a line of text the reader clicks to open (a long table)."""
+    return f"<details><summary>{html.escape(summary)}</summary>{block}</details>"
+
+
 def code(text: str) -> str:
     """Inline code (escaped)."""
     return f"<code>{html.escape(text)}</code>"
@@ -234,6 +240,7 @@ figure img, figure svg { max-width: 100%; height: auto; display: block; }
 code { font: 12.5px ui-monospace, "DejaVu Sans Mono", monospace; background: #eef0f4;
   padding: 1px 4px; border-radius: 3px; word-break: break-all; }
 .muted { color: var(--muted); font-size: 13px; }
+details { margin: 6px 0 12px; } summary { cursor: pointer; color: #2a5db0; }
 footer { color: var(--muted); font-size: 12.5px; text-align: center; padding: 10px; }
 """
 

@@ -12,7 +12,7 @@ from typing import Any, ClassVar
 
 from smc_pin.plots.tuning import history_figure, importances_figure, pareto_figure
 from smc_pin.report.base import ReportKind, read_json
-from smc_pin.report.page import ReportPage, Target, code, figure_html, table_html
+from smc_pin.report.page import ReportPage, Target, code, details, figure_html, table_html
 
 __all__ = ["StudyReport"]
 
@@ -158,6 +158,7 @@ class StudyReport(ReportKind):
                 (t["number"], t["state"], values[0] if values else None, t.get("feasible"),
                  *(params.get(n) for n in names), t.get("error") or "")
             )  # fmt: skip
+        header = ("trial", "state", data["objective"][0], "feasible", *names, "error")
         page.section("Every trial", "click a column to sort").add(
-            table_html(("trial", "state", data["objective"][0], "feasible", *names, "error"), rows)
+            details(f"the {len(rows)} trials", table_html(header, rows))
         )

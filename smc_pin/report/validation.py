@@ -18,7 +18,7 @@ from matplotlib.figure import Figure
 
 from smc_pin.campaign.result import SUCCESS_LIMITS
 from smc_pin.report.base import ReportKind, read_json
-from smc_pin.report.page import ReportPage, Target, code, figure_html, fmt, table_html
+from smc_pin.report.page import ReportPage, Target, code, details, figure_html, fmt, table_html
 
 __all__ = ["ValidationReport", "cell_groups", "metric_columns"]
 
@@ -76,7 +76,7 @@ def _dot_figure(rows: list[dict[str, Any]], metrics: list[str]) -> Figure:
     labels = list(dict.fromkeys(" · ".join(str(r[k]) for k in _NAME[:3]) for r in rows))
     laws = list(dict.fromkeys(str(r["controller"]) for r in rows))
     fig = Figure(
-        figsize=(min(2.7 * len(metrics), 14.0) + 1.8, 0.32 * len(labels) + 1.6),
+        figsize=(min(2.6 * len(metrics), 15.0) + 1.8, 0.36 * len(labels) + 1.8),
         layout="constrained",
     )
     axes = fig.subplots(1, len(metrics), squeeze=False, sharey=True)[0]
@@ -97,6 +97,10 @@ def _dot_figure(rows: list[dict[str, Any]], metrics: list[str]) -> Figure:
             ax.plot(xs, ys, "o", ms=5, color=f"C{i % 10}", alpha=0.85, label=law)
         if log:
             ax.set_xscale("log")
+        else:
+            ax.ticklabel_format(axis="x", useOffset=False)
+            if positive and max(positive) - min(positive) <= 1e-9 * max(positive):
+                ax.set_xlim(0.9 * positive[0], 1.1 * positive[0])  # one value, centred
         unit = str(rows[0].get("unit", "")) if metric in ("rms", "max") else ""
         ax.set_title(f"{metric} [{unit}]" if unit else metric, fontsize=9)
         ax.grid(True, which="both", alpha=0.3)
@@ -159,7 +163,8 @@ class ValidationReport(ReportKind):
             if present:
                 sec.add(figure_html(_dot_figure(rows, present), _title(group), dpi=90))
             header = [*_NAME, "status", *present]
-            sec.add(table_html(header, [[r.get(k) for k in header] for r in rows]))
+            table = table_html(header, [[r.get(k) for k in header] for r in rows])
+            sec.add(details(f"the {len(rows)} cells as a table", table))
         self._worst(page, folder, cells, bool(report.get("quick")))
         return page
 
