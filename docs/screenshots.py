@@ -13,7 +13,7 @@ run and the camera framed on what the picture is about, rendered by headless Chr
   circle framed on its own bounding box, seen from above;
 - docs/img/iiwa_figure8_html.png: PyBullet's KUKA iiwa on the 5 cm pose figure-eight of
   docs/cartesian.md, the same two panels;
-- docs/img/report_campaign.png: the top of the campaign's report page;
+- docs/img/report_campaign.png: the campaign's report page at its distributions;
 
 and the sample pages docs/reports/*.html (`smc-pin report` of docs/campaign_panda-1000,
 docs/validation.json, docs/tuning_xarm7_study.json and a track run). `measure` says what
@@ -23,6 +23,7 @@ the path's share of the view width and the width of its lines.
 
 from __future__ import annotations
 
+import os
 import shutil
 import sys
 import tempfile
@@ -38,7 +39,7 @@ from smc_pin import load_robot  # noqa: E402
 from smc_pin.robot import Robot  # noqa: E402
 from smc_pin.simulation import SimulationResult  # noqa: E402
 from smc_pin.viz import MeshcatServer, build_scene  # noqa: E402
-from tests._chromium import find_chromium, screenshot  # noqa: E402
+from tests._chromium import find_chromium, load_page, screenshot  # noqa: E402
 
 IMG = ROOT / "docs" / "img"
 REPORTS = ROOT / "docs" / "reports"
@@ -257,19 +258,25 @@ def sample_reports() -> list[Path]:
         study.mkdir()
         shutil.copy(docs / "tuning_xarm7_study.json", study / "study.json")
         written.append(write_report(study, out=REPORTS / "study.html"))
-        track = Path(tmp) / "track"
         argv = ["track", "--robot", "panda", "--space", "cartesian", "--mode", "pose"]
         argv += ["--trajectory", "circle", "--payload", "1", "--quiet", "--no-html"]
-        main([*argv, "--no-report", "--out", str(track)])
-        written.append(write_report(track, out=REPORTS / "run.html"))
+        here = Path.cwd()
+        os.chdir(tmp)  # the page shows the command: with the README's own folder
+        try:
+            main([*argv, "--out", "out/track"])
+        finally:
+            os.chdir(here)
+        written.append(write_report(Path(tmp) / "out" / "track", out=REPORTS / "run.html"))
     for page in written:
         print(f"wrote {page} ({page.stat().st_size / 1e6:.2f} MB)")
     return written
 
 
-def report_picture(page: Path, png: Path, size: tuple[int, int] = (1000, 760)) -> None:
-    """The top of a report page, as the README shows it."""
-    screenshot(_chromium(), page, png, size=size)
+def report_picture(page: Path, png: Path, selector: str = "#s1", width: int = 1000) -> None:
+    """A section of a report page (`selector`: its id), as the README shows it."""
+    load = load_page(_chromium(), page, size=(width, 900), screenshot=True, selector=selector)
+    assert load.png is not None
+    png.write_bytes(load.png)
     print(f"wrote {png}")
 
 

@@ -150,7 +150,13 @@ def _devtools_url(proc: subprocess.Popen[bytes], timeout: float) -> str:
 
 
 async def _drive(
-    ws_url: str, page_url: str, size: tuple[int, int], shot: bool, full_page: bool, timeout: float
+    ws_url: str,
+    page_url: str,
+    size: tuple[int, int],
+    shot: bool,
+    full_page: bool,
+    timeout: float,
+    selector: str | None = None,
 ) -> PageLoad:
     from tornado.websocket import websocket_connect
 
@@ -207,7 +213,19 @@ async def _drive(
         png = None
         if shot:
             params: dict = {"format": "png"}
-            if full_page:
+            if selector is not None:
+                script = (
+                    f"(function () {{ var r = document.querySelector({json.dumps(selector)})"
+                    ".getBoundingClientRect(); return [r.left + scrollX, r.top + scrollY, "
+                    "r.width, r.height]; })()"
+                )
+                reply = await send(
+                    "Runtime.evaluate", {"expression": script, "returnByValue": True}, session
+                )
+                x, y, w, h = reply["result"]["value"]
+                params["clip"] = {"x": x, "y": y, "width": w, "height": h, "scale": 1}
+                params["captureBeyondViewport"] = True
+            elif full_page:
                 layout = await send("Page.getLayoutMetrics", session=session)
                 height = int(layout["cssContentSize"]["height"])
                 await send(
@@ -242,12 +260,14 @@ def load_page(
     screenshot: bool = False,
     full_page: bool = False,
     timeout: float = 60.0,
+    selector: str | None = None,
 ) -> PageLoad:
     """Load `html` in headless Chromium over the DevTools protocol and report what happened.
 
     Measures the time from the navigation to the load event (Chromium already started), and
-    collects console errors, uncaught exceptions and every request the page makes. Chromium
-    runs in its own process group, killed on return.
+    collects console errors, uncaught exceptions and every request the page makes. With
+    `screenshot`, a picture of the viewport, of the whole page (`full_page`) or of the element
+    `selector` names. Chromium runs in its own process group, killed on return.
     """
     with tempfile.TemporaryDirectory(prefix="smc_pin_chromium_") as profile:
         args = [
@@ -264,7 +284,9 @@ def load_page(
             ws_url = _devtools_url(proc, timeout)
             url = Path(html).resolve().as_uri()
             return asyncio.run(
-                asyncio.wait_for(_drive(ws_url, url, size, screenshot, full_page, timeout), timeout)
+                asyncio.wait_for(
+                    _drive(ws_url, url, size, screenshot, full_page, timeout, selector), timeout
+                )
             )
         finally:
             with contextlib.suppress(ProcessLookupError, PermissionError):

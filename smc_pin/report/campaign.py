@@ -75,14 +75,15 @@ class CampaignReport(ReportKind):
         for s in summary:
             combo = " · ".join(str(s[c]) for c in COMBINATION)
             limit = SUCCESS_LIMITS.get(str(s["unit"]), 0.5)
+            rate = s["success_rate"]
+            judged = bool(np.isfinite(rate))
             page.targets.append(
                 Target(
-                    f"{combo}: every episode within {limit:g} {s['unit']} RMS, none diverged "
-                    f"(p95 {fmt(s['rms_p95'])} {s['unit']})",
-                    100.0 * s["success_rate"] if np.isfinite(s["success_rate"]) else None,
+                    f"{combo}: all within {limit:g} {s['unit']}, none diverged",
+                    100.0 * rate if judged else None,
                     100.0,
                     "% of episodes",
-                    bool(s["success_rate"] >= 1.0) if np.isfinite(s["success_rate"]) else None,
+                    bool(rate >= 1.0) if judged else None,
                 )
             )
         self._combinations(page, summary)
