@@ -243,30 +243,33 @@ def iiwa_views(duration: float = 6.0, t: float = 1.0) -> tuple[View, View]:
 
 
 def sample_reports() -> list[Path]:
-    """docs/reports/*.html: a page of each kind the repository has results for."""
+    """docs/reports/*.html: a page of each kind the repository has results for.
+
+    Made from the repository's root with relative folders, so that the commands a page shows
+    (a replay, a rerun) name `docs/...` and `out/...`, as a reader would type them.
+    """
     from smc_pin.cli import main
     from smc_pin.report import write_report
 
     REPORTS.mkdir(exist_ok=True)
-    docs = ROOT / "docs"
-    written = [
-        write_report(docs / "campaign_panda-1000", out=REPORTS / "campaign.html"),
-        write_report(docs, kind="validation", out=REPORTS / "validation.html"),
-    ]
+    here = Path.cwd()
+    written = []
     with tempfile.TemporaryDirectory() as tmp:
-        study = Path(tmp) / "study"
-        study.mkdir()
-        shutil.copy(docs / "tuning_xarm7_study.json", study / "study.json")
-        written.append(write_report(study, out=REPORTS / "study.html"))
-        argv = ["track", "--robot", "panda", "--space", "cartesian", "--mode", "pose"]
-        argv += ["--trajectory", "circle", "--payload", "1", "--quiet", "--no-html"]
-        here = Path.cwd()
-        os.chdir(tmp)  # the page shows the command: with the README's own folder
         try:
+            os.chdir(ROOT)
+            written.append(write_report("docs/campaign_panda-1000", out=REPORTS / "campaign.html"))
+            written.append(write_report("docs", kind="validation", out=REPORTS / "validation.html"))
+            os.chdir(tmp)
+            study = Path("out/tune-xarm7")
+            study.mkdir(parents=True)
+            shutil.copy(ROOT / "docs" / "tuning_xarm7_study.json", study / "study.json")
+            written.append(write_report(study, out=REPORTS / "study.html"))
+            argv = ["track", "--robot", "panda", "--space", "cartesian", "--mode", "pose"]
+            argv += ["--trajectory", "circle", "--payload", "1", "--quiet", "--no-html"]
             main([*argv, "--out", "out/track"])
+            written.append(write_report("out/track", out=REPORTS / "run.html"))
         finally:
             os.chdir(here)
-        written.append(write_report(Path(tmp) / "out" / "track", out=REPORTS / "run.html"))
     for page in written:
         print(f"wrote {page} ({page.stat().st_size / 1e6:.2f} MB)")
     return written

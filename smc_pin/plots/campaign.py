@@ -263,15 +263,7 @@ def distribution_figure(
                     y = y[y > 0]
                 if not y.size:
                     continue
-                x = i - 0.4 + width * (k + 0.5)
-                p5, q1, med, q3, p95 = np.percentile(y, [5, 25, 50, 75, 95])
-                color = colors[variant]
-                ax.add_patch(_box(x, width * 0.8, q1, q3, color))
-                ax.plot([x, x], [p5, q1], color=color, lw=1)
-                ax.plot([x, x], [q3, p95], color=color, lw=1)
-                ax.plot([x - 0.4 * width, x + 0.4 * width], [med, med], color="k", lw=1.4)
-                jitter = x + (rng.random(y.size) - 0.5) * width * 0.6
-                ax.scatter(jitter, y, s=3, color=color, alpha=0.35, lw=0)
+                _draw_box(ax, i - 0.4 + width * (k + 0.5), 0.8 * width, y, colors[variant], rng)
         ax.set_xticks(range(len(controllers)), controllers, rotation=15, fontsize=8.5)
         ax.set_xlim(-0.6, len(controllers) - 0.4)
         if log:
@@ -297,6 +289,24 @@ def _plain_ticks(ax: Any) -> None:
     if low > 0 and high / low < 10:
         ax.yaxis.set_major_formatter(ScalarFormatter(useOffset=False))
         ax.yaxis.set_minor_formatter(NullFormatter())
+
+
+def _draw_box(
+    ax: Any, x: float, width: float, y: np.ndarray, color: str, rng: np.random.Generator
+) -> float:
+    """A box at `x` (quartiles, whiskers 5th–95th percentile, median) and `y` as points.
+
+    Returns:
+        The median.
+    """
+    p5, q1, med, q3, p95 = np.percentile(y, [5, 25, 50, 75, 95])
+    ax.add_patch(_box(x, width, q1, q3, color))
+    ax.plot([x, x], [p5, q1], color=color, lw=1)
+    ax.plot([x, x], [q3, p95], color=color, lw=1)
+    ax.plot([x - width / 2, x + width / 2], [med, med], color="k", lw=1.4)
+    jitter = x + (rng.random(y.size) - 0.5) * width * 0.75
+    ax.scatter(jitter, y, s=3, color=color, alpha=0.35, lw=0)
+    return float(med)
 
 
 def _box(x: float, width: float, low: float, high: float, color: str) -> Any:
@@ -359,14 +369,7 @@ def paired_figure(episodes: pd.DataFrame, metrics: Sequence[str] = ("rms", "chat
             data = paired_ratios(episodes, axis, metric)
             labels = []
             for i, (_, ctrl, ratio) in enumerate(data):
-                p5, q1, med, q3, p95 = np.percentile(ratio, [5, 25, 50, 75, 95])
-                color = f"C{i % 10}"
-                ax.add_patch(_box(i, 0.6, q1, q3, color))
-                ax.plot([i, i], [p5, q1], color=color, lw=1)
-                ax.plot([i, i], [q3, p95], color=color, lw=1)
-                ax.plot([i - 0.3, i + 0.3], [med, med], color="k", lw=1.4)
-                ax.scatter(i + (rng.random(ratio.size) - 0.5) * 0.4, ratio, s=3, alpha=0.4,
-                           color=color, lw=0)  # fmt: skip
+                med = _draw_box(ax, i, 0.6, ratio, f"C{i % 10}", rng)
                 labels.append(f"{ctrl}\nmedian {med:.3g}")
             ax.axhline(1.0, color="k", lw=0.8, ls="--")
             ax.set_yscale("log")

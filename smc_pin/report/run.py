@@ -165,11 +165,16 @@ class RunReport(ReportKind):
                         label=names[j])  # fmt: skip
             ax.set_ylabel("|tracking error| [deg]")
         ax.set_yscale("log")
+        top = max((float(np.max(line.get_ydata())) for line in ax.get_lines()), default=1.0)
+        ax.set_ylim(bottom=max(ax.get_ylim()[0], 1e-4 * top))  # four decades below the peak
         ax.axvspan(window, float(result.t[-1]), color="0.9", zorder=0, label="metrics window")
         ax.set_xlabel("t [s]")
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=7.5, ncols=4, loc="upper right")
-        sec = Section("Tracking error", note="log scale: the start and the steady state both show")
+        sec = Section(
+            "Tracking error",
+            note="log scale, four decades below the peak: the start and the steady state both show",
+        )
         return sec.add(figure_html(fig, "tracking error", dpi=90))
 
     @staticmethod
