@@ -12,7 +12,7 @@ run and the camera framed on what the picture is about, rendered by headless Chr
   1 s after the start, two panels of 400 x 600: the robot framed on itself, and the 10 cm
   circle framed on its own bounding box, seen from above;
 - docs/img/iiwa_figure8_html.png: PyBullet's KUKA iiwa on the 5 cm pose figure-eight of
-  docs/cartesian.md, the same two panels;
+  docs/cartesian.md, the same two panels (560 and 240 px wide: the arm reaches sideways);
 - docs/img/report_campaign.png: the campaign's report page at its distributions;
 
 and the sample pages docs/reports/*.html (`smc-pin report` of docs/campaign_panda-1000,
@@ -46,6 +46,7 @@ REPORTS = ROOT / "docs" / "reports"
 PANEL = (400, 600)  # a panel of a two-panel picture [px]: width, height
 WIDE = (800, 600)
 PATH_VIEW = (0.35, -1.0, 1.6)  # the path panel's eye direction: from above, to see a circle
+IIWA_VIEW = (-1.0, -1.0, 0.3)  # the iiwa's: its links side by side, not one behind the other
 # meshcat's "Open Controls" bar is the page's, not the scene's: hidden in the pictures
 NO_CONTROLS = "<style>.dg { display: none !important; }</style>"
 
@@ -168,17 +169,25 @@ def measure(robot_view: View, path_view: View | None = None) -> dict[str, float]
 
 
 def two_panels(
-    robot: Robot, result: SimulationResult, t: float, desired: np.ndarray
+    robot: Robot,
+    result: SimulationResult,
+    t: float,
+    desired: np.ndarray,
+    widths: tuple[int, int] = (PANEL[0], PANEL[0]),
+    direction: tuple[float, float, float] | None = None,
 ) -> tuple[View, View]:
-    """The robot framed on itself, and the path framed on its own bounding box."""
+    """The robot framed on itself (seen along `direction`), and the path on its own bounds.
+
+    `widths`: the panels' widths [px], both `PANEL[1]` tall (800 in all, the README's width).
+    """
     k = int(np.searchsorted(result.t, t))
     robot_view = render(
-        robot, result, t, PANEL, robot_points(robot, result.q[k]), fill=0.85, margin=0.15,
-        judged="robot",
+        robot, result, t, (widths[0], PANEL[1]), robot_points(robot, result.q[k]), fill=0.85,
+        margin=0.15, judged="robot", direction=direction,
     )  # fmt: skip
     finite = desired[np.all(np.isfinite(desired), axis=1)]
     path_view = render(
-        robot, result, t, PANEL, finite, fill=0.75, margin=0.0, judged="paths",
+        robot, result, t, (widths[1], PANEL[1]), finite, fill=0.75, margin=0.0, judged="paths",
         direction=PATH_VIEW,
     )  # fmt: skip
     return robot_view, path_view
@@ -239,7 +248,11 @@ def iiwa_views(duration: float = 6.0, t: float = 1.0) -> tuple[View, View]:
         load_robot(str(iiwa_urdf()), load_geometry=False), mode="pose", trajectory="figure8",
         radius=0.05, duration=duration, t_after=min(2.0, 0.5 * duration),
     )  # fmt: skip
-    return two_panels(robot, run.result, t, desired_positions(run.result))
+    # the searched start holds the arm out sideways: seen from its front-left, wider than tall
+    return two_panels(
+        robot, run.result, t, desired_positions(run.result), widths=(560, 240),
+        direction=IIWA_VIEW,
+    )  # fmt: skip
 
 
 def sample_reports() -> list[Path]:

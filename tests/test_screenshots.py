@@ -60,7 +60,8 @@ def test_iiwa_figure_eight_picture(shots):
     m = shots.measure(robot, path)
     assert m["robot_height_share"] >= ROBOT_HEIGHT, m
     # the picture is the two panels side by side: the robot's share of all its pixels
-    assert m["robot_pixel_share"] / 2 >= IIWA_PIXELS, m
+    pixels = robot.part.sum() / (robot.part.shape[0] * (robot.part.shape[1] + path.part.shape[1]))
+    assert pixels >= IIWA_PIXELS, m
     assert_path_legible(m)
 
 
