@@ -162,6 +162,14 @@ def test_campaign_writes_its_page_and_the_worst_episode_replays(
     assert row is not None and float(row.group(1)) == pytest.approx(worst["rms"], rel=1e-7)
     assert float(row.group(2)) == pytest.approx(worst["rms"], rel=1e-7)  # the same run again
     assert main(["campaign", "--replay", "0000000000000", "--out", str(out)]) == 2
+    # a failed episode is listed with its message (the page is rebuilt from an edited table)
+    episodes.loc[0, ["status", "failure_kind", "message"]] = ["failed", "controller", "boom"]
+    episodes.loc[0, "rms"] = float("nan")
+    episodes.to_parquet(out / "episodes.parquet")
+    failed = write_report(out).read_text()
+    section = failed.split("<h2>Failures</h2>", 1)[1].split("</section>", 1)[0]
+    assert "<td>boom</td>" in section and "<td>failed</td>" in section
+    assert "None: all" in text
     assert_renders_offline(chromium, out / "report.html")
 
 

@@ -91,8 +91,25 @@ class CampaignReport(ReportKind):
             self._distributions(page, episodes)
             self._perturbations(page, episodes)
             self._paired(page, episodes)
+        self._failures(page, episodes)
         self._worst(page, folder, episodes)
         return page
+
+    @staticmethod
+    def _failures(page: ReportPage, episodes: Any) -> None:
+        """The episodes that did not run to the end, by combination, outcome and message."""
+        bad = episodes[episodes["status"] != "ok"]
+        if not len(bad):
+            page.section("Failures").text(f"None: all {len(episodes)} episodes ran to the end.")
+            return
+        keys = [*COMBINATION, "status", "failure_kind", "message"]
+        counts = bad.groupby(keys, sort=False, dropna=False).size().reset_index(name="n")
+        page.section(
+            "Failures",
+            "diverged: the simulation left its bounds; failed by the controller: the law raised; "
+            "infrastructure: lost to the machinery (run again on resume, not counted against "
+            "the law)",
+        ).add(table_html((*keys, "episodes"), counts.itertuples(index=False, name=None)))
 
     @staticmethod
     def _combinations(page: ReportPage, summary: list[dict[str, Any]]) -> None:
