@@ -19,6 +19,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from matplotlib.figure import Figure
 
+from smc_pin.campaign.episode import METRIC_COLUMNS
+
 if TYPE_CHECKING:
     import pandas as pd
 
@@ -45,13 +47,13 @@ CAMPAIGN_FIGURES: dict[str, tuple[str, str, bool]] = {
 PAIRED_FIGURE = "engines_and_sensing.png"
 _PANEL = ["robot", "space", "plant", "sensing"]
 _GROUP = ["robot", "space"]
-#: columns of the episodes table that are not drawn perturbations
+#: columns of the episodes table that are not drawn perturbations (nor the metrics of
+#: `METRIC_COLUMNS`, left out too, whatever metrics the runner adds)
 _NOT_PERTURBATIONS = frozenset(
     {
         "key", "campaign", "draw", "robot", "controller", "plant", "sensing", "space", "seed",
         "duration", "control_dt", "actuator", "friction_model", "robot_sha", "code", "status",
-        "failure_kind", "message", "rms", "max", "unit", "peak_torque", "chattering",
-        "saturation", "max_torque_rate", "rate_limit_share", "wall_s",
+        "failure_kind", "message", "unit", "wall_s", *METRIC_COLUMNS,
     }
 )  # fmt: skip
 _COMPARED = ("plant", "sensing")
