@@ -216,7 +216,8 @@ def test_identify_cli_end_to_end_on_a_simulated_arm(tmp_path):
     argv = ["identify", "--robot", "ur5", "--plant", "mujoco", "--sim-pace", "free",
             "--duration", "8", "--out", str(out), "--quiet"]  # fmt: skip
     assert main(argv) == 0
-    for name in ("identified.urdf", "identification.json", "residuals.png", "plan.json"):
+    for name in ("identified.urdf", "identification.json", "residuals.png", "plan.json",
+                 "report.html"):  # fmt: skip
         assert (out / name).is_file(), name
     report = json.loads((out / "identification.json").read_text())
     assert {"name", "value", "limit", "unit", "met"} <= set(report["targets"][0])

@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from smc_pin.cli.plant_options import add_plant_arguments, sensor_from_name
+from smc_pin.cli.report import add_report_argument, write_folder_report
 from smc_pin.errors import ConfigurationError, SmcPinError
 from smc_pin.hardware import FrankaInterface, RobotInterface, SafetyLimits, SimInterface
 from smc_pin.hardware.preflight import check_plan
@@ -71,6 +72,7 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     parser.add_argument("--dry-run", action="store_true", help="only plan and pre-flight")
     parser.add_argument("--out", type=Path, default=Path("out/identify"))
     parser.add_argument("--quiet", action="store_true")
+    add_report_argument(parser)
     parser.set_defaults(func=identify_command)
 
 
@@ -229,6 +231,7 @@ def identify_command(args: argparse.Namespace) -> int:
         print(
             f"payload {found.mass:.4f} kg at {np.round(found.com, 4)} m; wrote {out}/payload.json"
         )
+        write_folder_report(args, out)
         return 0
     train, held = records
     v_train, v_held = (None, None) if lagging else (train.v, held.v)
@@ -273,4 +276,5 @@ def identify_command(args: argparse.Namespace) -> int:
         f"wrote identified.urdf, identification.json, residuals.png to {out}/ in "
         f"{time.perf_counter() - start:.1f} s"
     )
+    write_folder_report(args, out)
     return 0
