@@ -526,6 +526,9 @@ def identify(
 ) -> Identification:
     """Identify the arm's base parameters (and extras) from a recording.
 
+    Implements eq. (7) as an identification: `Φ(q, q̇, q̇, q̈) θ = τ` stacked over the recording
+    (the module's docstring gives the steps).
+
     Args:
         robot: the nominal model (the URDF's): kinematics, and the prior of the consistent
             projection.
