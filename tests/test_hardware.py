@@ -7,6 +7,7 @@ differences of the warped reference, RNEA for the gravity the loop must remove.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import signal
@@ -564,9 +565,15 @@ def test_estimator_told_the_applied_torque_and_the_missed_tick(two_link: Any) ->
         return step(*args)
 
     ctrl.step = record_step  # type: ignore[method-assign]
-    g0 = pin.computeGeneralizedGravity(robot.model, robot.data, q0)
-    fraction = 1.15 * float(np.max(np.abs(g0) / robot.effort_limit))  # the clip acts
-    lim = SafetyLimits.for_robot(robot, effort_fraction=fraction)
+    # the clip acts: joint 2's just below the peak the same law asks for unclipped (a tighter
+    # clip held for long leaves this high-gain law oscillating: not at rest, not "completed")
+    probe = JointSMC.auto(robot, 1e-3, q_ref=q0, sensor=SensorModel(delay_periods=1))
+    free = ControlLoop(SkippingArm(robot, q0, skip_at=400), probe, reference, 1.5,
+                       soft_start=0.3, stop_time=0.3, preflight=False, **QUIET).run()  # fmt: skip
+    base = SafetyLimits.for_robot(robot)
+    effort = base.effort_limit.copy()
+    effort[1] = 0.98 * float(np.max(np.abs(free.result.u[:, 1]))) / base.effort_fraction
+    lim = dataclasses.replace(base, effort_limit=effort)
     arm = SkippingArm(robot, q0, skip_at=400)
     run = ControlLoop(arm, ctrl, reference, 1.5, soft_start=0.3, stop_time=0.3, safety=lim,
                       preflight=False, **QUIET).run()  # fmt: skip

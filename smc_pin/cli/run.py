@@ -56,7 +56,14 @@ __all__ = ["EXIT_CODES", "INTERFACES", "add_parser", "build_controller", "load_f
 
 INTERFACES = ("franka", "sim")
 
-EXIT_CODES = {"completed": 0, "violation": 1, "exception": 1, "interface": 1, "sigint": 130}
+EXIT_CODES = {
+    "completed": 0,
+    "violation": 1,
+    "exception": 1,
+    "interface": 1,
+    "not_at_rest": 3,
+    "sigint": 130,
+}
 
 
 def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -446,8 +453,9 @@ def _dry_run(loop: ControlLoop, interface: RobotInterface, out: Path) -> int:
 def run(args: argparse.Namespace) -> int:
     """Connect, check the plan, track, stop at rest, ramp down, stop; write the log.
 
-    Exit 0 when the run completed, 1 on a violation or error, 130 on Ctrl-C; a refused plan is
-    an `SmcPinError` (exit 2, nothing sent).
+    Exit 0 when the run completed (the arm at rest), 1 on a violation or error, 3 when the
+    arm was not at rest after the hold, 130 on Ctrl-C; a refused plan is an `SmcPinError`
+    (exit 2, nothing sent).
     """
     start = time.perf_counter()
     interface, robot = _interface(args)

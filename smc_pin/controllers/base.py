@@ -64,6 +64,14 @@ class Controller(abc.ABC):
         ignore it.
         """
 
+    def sync(self, tau: npt.ArrayLike) -> None:  # noqa: B027 - only rate-aware laws need it
+        """The torque `tau (nv,)` [N·m] the joint received in the last period, mid-run.
+
+        A rate-aware controller moves on from it (a safety layer cut its command, or the
+        robot held it over a missed tick); it never changes the start torque `hold` gave,
+        which `reset` restores. Others ignore it.
+        """
+
     @property
     def s(self) -> np.ndarray:
         """The sliding variable `(nv,)` [rad/s] of the last step (zeros if none)."""

@@ -89,6 +89,11 @@ class ComputedTorque(JointController):
         if self.rate_limiter is not None:
             self.rate_limiter.hold(as_vector(u0, self.nv, "u0"))
 
+    def sync(self, tau: npt.ArrayLike) -> None:
+        """The torque `(nv,)` [N·m] the joint received mid-run (with a rate limit)."""
+        if self.rate_limiter is not None:
+            self.rate_limiter.sync(as_vector(tau, self.nv, "tau"))
+
     def step(
         self,
         q: npt.ArrayLike,

@@ -65,6 +65,13 @@ class StateEstimator(abc.ABC):
         It stays until the next `hold` (a `reset` keeps it): the torque a drive holds at rest.
         """
 
+    def sync(self, tau: npt.ArrayLike) -> None:  # noqa: B027 - optional for estimators
+        """The torque `(nv,)` [N·m] the joint in fact received for the last command, mid-run.
+
+        A model-based estimator replaces the last torque it was told by it; the start torque
+        of `hold` stays.
+        """
+
 
 def lead_joint_reference(
     robot: Robot, q_d: npt.ArrayLike, v_d: npt.ArrayLike, a_d: npt.ArrayLike, lead: float

@@ -107,9 +107,11 @@ class BoundEstimationLaw:
             the asymptotic result of Theorem 1). 0: the paper's law.
         torque_rate_limit: beyond the paper, for real drives: τ̇_max `(nv,)` or scalar
             [N·m/s]. The torque is then a state that moves toward the law's demand by at most
-            `τ̇_max dt` per period from the torque held (`hold`), and the adaptation is frozen
-            in a period where it had to (conditional integration: no windup against the rate
-            limit). None: no limit.
+            `τ̇_max T` per robot period T from the torque held (`hold`, `sync`), whatever
+            period a step is given (after a missed tick, the robot still allows `τ̇_max T`
+            from the torque it last received); T is the first step's period. The adaptation
+            is frozen in a period where it had to (conditional integration: no windup against
+            the rate limit). None: no limit.
         feedback_limit: beyond the paper: `(nv,)` or scalar [N·m], the largest feedback torque
             `K_d s` (with the robust terms) per joint, the vector scaled down as a whole to fit:
             with a rate-limited torque, the feedback must not ask for changes the torque state
@@ -285,6 +287,7 @@ class BoundEstimationLaw:
         self.s_phi[:] = 0.0
         self.saturated = False
         self.rate_limited = False
+        self._scalars[_PERIOD] = 0.0  # the next run's first step gives the robot's period
         if self._held0 is None:
             self.held[:] = 0.0
             self._flags[_HELD_KNOWN] = 0
@@ -298,19 +301,28 @@ class BoundEstimationLaw:
         return bool(self._flags[_HELD_KNOWN])
 
     def hold(self, u0: np.ndarray, *, keep: bool = True) -> None:
-        """The torque `u0 (nv,)` [N·m] the drive holds before the next period.
+        """The start torque `u0 (nv,)` [N·m]: the drive holds it before the first period.
 
-        With a `torque_rate_limit`, the next torque starts from it. `keep` also makes it the
-        torque `reset` returns to (the start of a run); `keep=False` only sets it now (a
-        controller without a torque given takes its model's bias torque at the first state).
+        With a `torque_rate_limit`, the next torque starts from it, and `reset` returns to it
+        (the start of the next run). `keep=False` is `sync`.
         """
-        held = np.asarray(u0, dtype=float)
+        if not keep:
+            self.sync(u0)
+            return
+        self.sync(u0)
+        self._held0 = self.held.copy()
+
+    def sync(self, tau: np.ndarray) -> None:
+        """The torque `tau (nv,)` [N·m] the joint received in the last period, mid-run.
+
+        With a `torque_rate_limit`, the next torque moves from it (a safety layer cut the last
+        command, or a tick was missed). It never changes what `reset` restores (`hold`).
+        """
+        held = np.asarray(tau, dtype=float)
         if self.torque_limit is not None:
             held = np.clip(held, -self.torque_limit, self.torque_limit)
         self.held[:] = held
         self._flags[_HELD_KNOWN] = 1
-        if keep:
-            self._held0 = held.copy()
 
     def set_inertia(self, M: np.ndarray, *, gains: bool = True) -> None:
         """Take the model's inertia `M` `(nv, nv)` [kg·m²] at the current configuration.
@@ -386,8 +398,8 @@ _P_ROWS = 9
 _PHI, _LIMIT, _S_PHI, _SAT_S, _RATE_LIMIT, _HELD, _FB_LIMIT, _FEED, _FB = range(9)
 _J_ROWS = 9
 # scalars: constants and the robust state (σ̂0, σ̂1)
-_LEAKAGE, _BANDWIDTH, _KD_SCALAR, _ZETA0, _ZETA1, _SIGMA0, _SIGMA1, _TORQUE_BW = range(8)
-_N_SCALARS = 8
+_LEAKAGE, _BANDWIDTH, _KD_SCALAR, _ZETA0, _ZETA1, _SIGMA0, _SIGMA1, _TORQUE_BW, _PERIOD = range(9)
+_N_SCALARS = 9
 # flags (0 or 1)
 (
     _HAS_LAYER,
@@ -576,7 +588,9 @@ def _torque_kernel(
             held = per_joint[_HELD]
             for j in range(n):
                 out[j] = held[j] + share * (out[j] - held[j])
-        if _slew(out, per_joint[_HELD], per_joint[_RATE_LIMIT], dt):
+        if scalars[_PERIOD] <= 0.0:  # the robot's period: the first step's
+            scalars[_PERIOD] = dt
+        if _slew(out, per_joint[_HELD], per_joint[_RATE_LIMIT], scalars[_PERIOD]):
             status += 2  # conditional integration: no windup against the rate limit
     if status != 0 or flags[_ADAPTIVE] == 0:
         return status
@@ -635,10 +649,11 @@ def _slew(out: np.ndarray, held: np.ndarray, rate: np.ndarray, dt: float) -> boo
 class TorqueRateLimiter:
     """The torque state of a rate-aware controller: the baselines' share of the law above.
 
-    Per period, from the torque held `τ`: `τ ← τ + c (u − τ)` with `c = 1 − exp(−ω_τ T)`
-    (`torque_bandwidth`; `c = 1` without), then the change scaled as a whole vector to at most
-    `τ̇_max T` per joint (`_slew`). The computed torque, the task-space computed torque and
-    Slotine–Li use it, so that every law meets the drive as the SMC does.
+    Per period, from the torque held `τ`: `τ ← τ + c (u − τ)` with `c = 1 − exp(−ω_τ h)`
+    (`torque_bandwidth`, h the step's period; `c = 1` without), then the change scaled as a
+    whole vector to at most `τ̇_max T` per joint (`_slew`), T the robot's period (the first
+    step's: a missed tick does not widen the budget). The computed torque, the task-space
+    computed torque and Slotine–Li use it, so that every law meets the drive as the SMC does.
 
     Args:
         n_joints: nv.
@@ -675,22 +690,28 @@ class TorqueRateLimiter:
         self.torque_bandwidth = None if torque_bandwidth is None else float(torque_bandwidth)
         self.held = np.zeros(self.n_joints)
         self._held0: np.ndarray | None = None
+        self.period: float | None = None
         self.known = False
         self.rate_limited = False
 
     def hold(self, u0: npt.ArrayLike, *, keep: bool = True) -> None:
-        """The torque `(nv,)` [N·m] held before the next period (`keep`: also after `reset`)."""
-        held = np.asarray(u0, dtype=float).reshape(self.n_joints)
+        """The start torque `(nv,)` [N·m], restored by `reset` (`keep=False`: `sync`)."""
+        self.sync(u0)
+        if keep:
+            self._held0 = self.held.copy()
+
+    def sync(self, tau: npt.ArrayLike) -> None:
+        """The torque `(nv,)` [N·m] the joint received mid-run; `reset` does not return to it."""
+        held = np.asarray(tau, dtype=float).reshape(self.n_joints)
         if self.torque_limit is not None:
             held = np.clip(held, -self.torque_limit, self.torque_limit)
         self.held[:] = held
         self.known = True
-        if keep:
-            self._held0 = held.copy()
 
     def reset(self) -> None:
-        """Back to the torque given to `hold` (unknown if none)."""
+        """Back to the torque given to `hold` (unknown if none); the period is taken again."""
         self.rate_limited = False
+        self.period = None
         if self._held0 is None:
             self.held[:] = 0.0
             self.known = False
@@ -703,7 +724,7 @@ class TorqueRateLimiter:
 
         Args:
             u: the law's demand, overwritten with the torque to command.
-            dt: the period T [s].
+            dt: the step's period h [s] (the lag's); the rate budget is per robot period.
             start: the torque to start from when none is held yet (`hold`): the model's bias
                 torque at the first state; None: the demand itself.
 
@@ -711,13 +732,15 @@ class TorqueRateLimiter:
             True when the rate limit acted on any joint.
         """
         if not self.known:
-            self.hold(u if start is None else start, keep=False)
+            self.sync(u if start is None else start)
+        if self.period is None:
+            self.period = float(dt)
         held = self.held
         if self.torque_bandwidth is not None:
             u -= held
             u *= 1.0 - math.exp(-self.torque_bandwidth * float(dt))
             u += held
-        self.rate_limited = bool(_slew(u, held, self.torque_rate_limit, float(dt)))
+        self.rate_limited = bool(_slew(u, held, self.torque_rate_limit, self.period))
         return self.rate_limited
 
 

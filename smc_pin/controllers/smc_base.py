@@ -314,7 +314,7 @@ class SlidingModeController(Controller):
         return None if limit is None else np.array(limit)
 
     def hold(self, u0: npt.ArrayLike) -> None:
-        """The torque `u0 (nv,)` [N·m] the drive holds before the first period.
+        """The start torque `u0 (nv,)` [N·m]: the drive holds it before the first period.
 
         The rate-limited torque starts from it (and returns to it on `reset`); the estimator
         takes it as the torque acting before the first command.
@@ -326,6 +326,20 @@ class SlidingModeController(Controller):
         self.law.hold(held)
         if self.estimator is not None:
             self.estimator.hold(self.law.held)
+
+    def sync(self, tau: npt.ArrayLike) -> None:
+        """The torque `tau (nv,)` [N·m] the joint received in the last period, mid-run.
+
+        The rate-limited torque moves on from it (a safety layer cut the command); the
+        estimator takes it as the last period's torque. `reset` still returns to `hold`'s.
+
+        Raises:
+            InputError: a wrong shape or a non-finite value.
+        """
+        received = as_vector(tau, self.nv, "tau")
+        self.law.sync(received)
+        if self.estimator is not None:
+            self.estimator.sync(received)
 
     def reset(self) -> None:
         """Restore the initial bound estimates and σ̂; zero s, q̇_r and q̈_r."""
@@ -361,7 +375,7 @@ class SlidingModeController(Controller):
         law = self.law
         if law.torque_rate_limit is not None and not law.held_known:
             # no held torque given: the model's bias torque at the first state
-            law.hold(pin.rnea(self._model, self._bias_data, q, v, np.zeros(self.nv)), keep=False)
+            law.sync(pin.rnea(self._model, self._bias_data, q, v, np.zeros(self.nv)))
         M = None if self._inertia is None else self._inertia.upper(q)
         if self._full_inertia is not None:  # − M(q) ŵ: the acceleration the model misses
             w_hat = self.estimator.disturbance  # type: ignore[union-attr]

@@ -220,6 +220,18 @@ class StateObserver(StateEstimator):
         """
         self._held = as_vector(u0, self.nv, "u0").copy()
 
+    def sync(self, tau: npt.ArrayLike) -> None:
+        """The torque `(nv,)` [N·m] the joint received for the last command (mid-run).
+
+        It replaces the last torque `commanded` recorded (none recorded yet: nothing to
+        replace); the torque of `hold` stays. Raises `InputError` on a wrong shape or a
+        non-finite value.
+        """
+        received = as_vector(tau, self.nv, "tau")
+        if self._count:
+            rows = self._history.shape[0]
+            self._history[(self._next - 1) % rows] = received
+
     def commanded(self, u: npt.ArrayLike) -> None:
         """Record the torque `(nv,)` [N·m] commanded this period."""
         rows = self._history.shape[0]

@@ -39,8 +39,8 @@ from typing import Any
 
 import numpy as np
 import pinocchio as pin
-from tqdm import tqdm
 
+from smc_pin._progress import progress_bar, stop_monitor
 from smc_pin._validation import check_dt
 from smc_pin.controllers import Controller, JointController, TaskController
 from smc_pin.controllers.estimator import StateEstimator
@@ -73,7 +73,7 @@ __all__ = [
 
 Reference = Callable[[float], Sequence[Any]]
 
-STOP_KINDS = ("completed", "violation", "sigint", "exception", "interface")
+STOP_KINDS = ("completed", "not_at_rest", "violation", "sigint", "exception", "interface")
 
 HISTOGRAM_EDGES_US = np.geomspace(1.0, 1e5, 101)
 """Bin edges [µs] of the compute-time histogram in timing.npz (1 µs to 100 ms, log spaced)."""
@@ -86,9 +86,11 @@ class StopReport:
     """Why and how a run ended.
 
     Attributes:
-        kind: one of `STOP_KINDS`: `"completed"` (the duration ran out), `"violation"` (the
-            safety layer), `"sigint"` (Ctrl-C), `"exception"` (the controller or reference
-            raised), `"interface"` (the robot's read or write failed: no ramp is possible).
+        kind: one of `STOP_KINDS`: `"completed"` (the motion and the hold done, the arm at
+            rest), `"not_at_rest"` (the arm still moved `rest_timeout` after the hold: the
+            torque is ramped down as after a fault), `"violation"` (the safety layer),
+            `"sigint"` (Ctrl-C), `"exception"` (the controller or reference raised),
+            `"interface"` (the robot's read or write failed: no ramp is possible).
         reason: a sentence: the violation, the exception's message.
         t_event: robot time of the event [s] from the start of the run.
         ramped: True when the ramp-down ran to its end before `stop()`.
@@ -118,6 +120,8 @@ class LoopTiming:
             compensates it).
         phase: 0 while tracking, 1 during the ramp-down `(N,)`.
         period: the robot's control period [s].
+        tau_held: the command the robot held before the first write `(nv,)` [N·m] (as
+            `tau_sent`), or None (unknown: zeros).
     """
 
     compute_s: np.ndarray
@@ -126,6 +130,7 @@ class LoopTiming:
     tau_sent: np.ndarray
     phase: np.ndarray
     period: float
+    tau_held: np.ndarray | None = None
 
     @property
     def missed_ticks(self) -> int:
@@ -174,6 +179,7 @@ class LoopTiming:
             tau_sent=self.tau_sent,
             phase=self.phase,
             period=np.array(self.period),
+            tau_held=np.zeros(self.tau_sent.shape[1:]) if self.tau_held is None else self.tau_held,
             compute_hist_counts=counts,
             compute_hist_edges_us=edges,
         )
@@ -266,12 +272,18 @@ class LoopRun:
         )
 
     def max_torque_rate(self) -> float:
-        """The largest rate of the sent torque over the run [N·m/s] (0 if one sample)."""
+        """The largest rate of the sent torque over the run [N·m/s].
+
+        The first command's counts from the command the robot held before it
+        (`timing.tau_held`; zeros when unknown).
+        """
         tau = self.timing.tau_sent
-        if len(tau) < 2:
-            return float(np.max(np.abs(tau)) / self.timing.period) if len(tau) else 0.0
-        first = float(np.max(np.abs(tau[0])))  # from the zero torque before the run
-        return max(first, float(np.max(np.abs(np.diff(tau, axis=0))))) / self.timing.period
+        if not len(tau):
+            return 0.0
+        held = self.timing.tau_held
+        start = np.zeros(tau.shape[1]) if held is None else held
+        steps = np.abs(np.diff(np.vstack([start[None, :], tau]), axis=0))
+        return float(np.max(steps)) / self.timing.period
 
 
 class _SigintFlag:
@@ -317,6 +329,8 @@ class _Realtime:
         gc.freeze()
         gc.disable()
         self.notes["gc"] = "frozen and disabled"
+        if stop_monitor():  # no thread of ours wakes inside the loop (its bar starts none)
+            self.notes["threads"] = "tqdm's monitor thread stopped"
         if not self.enabled:
             self.notes["cpu"] = self.notes["scheduler"] = "not requested"
             return self
@@ -384,6 +398,14 @@ class _AppliedTorque(StateEstimator):
 
     def commanded(self, u: Any) -> None:
         """Dropped: the loop tells the applied torque (`told`)."""
+
+    def hold(self, u0: Any) -> None:
+        """The start torque: the inner estimator's (the torque acting before the first)."""
+        self.inner.hold(u0)
+
+    def sync(self, tau: Any) -> None:
+        """The torque the joint received for the last command: the inner estimator's."""
+        self.inner.sync(tau)
 
     def told(self, tau: np.ndarray) -> None:
         self.inner.commanded(tau)
@@ -650,15 +672,17 @@ class ControlLoop:
                     state = iface.read() if callable(start_state) else first
                     ref_fn = self._started(state.q, table)
                     layer = SafetyLayer(limits, dt)
-                    # the rate limit starts from the torque the robot holds the arm with: 0
-                    # when it adds gravity itself (Franka: the torque must start at 0), else g
-                    if not iface.compensates_gravity:
-                        layer.reset(self._gravity(state.q))
+                    # the law, its estimator and the layer's rate limit all start from the
+                    # torque the robot holds the arm with (`start_torque`)
+                    joint_held, log.held = self.start_torque(state)
+                    ctrl.hold(joint_held)
+                    layer.reset(log.held)
                     stages = _RobotStages(
                         self, iface, ctrl, ref_fn, layer, log, state,
                         n_track, n_ramp, applied, sigint,
                     )  # fmt: skip
-                    bar = tqdm(
+                    stages.last_told = joint_held
+                    bar = progress_bar(
                         total=n_plan, desc="running", unit="cycle", disable=not self.progress
                     )
                     stages.bar = bar
@@ -709,6 +733,32 @@ class ControlLoop:
             limits,
             plan,
         )
+
+    def start_torque(self, state: JointState) -> tuple[np.ndarray, np.ndarray]:
+        """The torque the robot holds the arm with before the first command, at `state`.
+
+        The interface's own statement (`held_torque()`, the command it holds, as `write`
+        takes it) where it has one (`SimInterface`: what its drive holds); else zero for a
+        robot that adds gravity itself (Franka: the command starts at zero, the robot holds
+        the arm with its gravity), or the model's bias torque at `state` (`pin.rnea` at zero
+        acceleration). `simulate(actuator=)` starts the law from its plant's the same way.
+
+        Returns:
+            `(joint, sent)` `(nv,)` [N·m]: the joint torque (gravity included, what the law
+            and its estimator start from) and the command (what the safety layer's rate limit
+            starts from).
+        """
+        nv = self.controller.nv
+        g = self._gravity(state.q)
+        held = getattr(self.interface, "held_torque", None)
+        compensates = bool(self.interface.compensates_gravity)
+        if callable(held):
+            sent = np.array(held(), dtype=float).reshape(nv)
+        elif compensates:
+            sent = np.zeros(nv)
+        else:
+            sent = np.asarray(pin.rnea(self._model, self._data, state.q, state.v, np.zeros(nv)))
+        return (sent + g if compensates else sent.copy()), sent
 
     _MAX_TABLE = 600_000  # ten minutes at 1 kHz: 100 MB for seven joints
 
@@ -778,6 +828,7 @@ class _Log:
         self.compute, self.robot_dt = np.zeros(cap), np.zeros(cap)
         self.success, self.sent = np.full(cap, np.nan), np.zeros((cap, nv))
         self.phase = np.zeros(cap, dtype=np.int8)
+        self.held: np.ndarray | None = None  # the command held before the first write
 
     def t_track_end(self) -> float:
         track = np.flatnonzero(self.phase[: self.k] == _TRACK)
@@ -796,7 +847,7 @@ class _Log:
         sl = slice(0, self.k)
         return LoopTiming(
             self.compute[sl], self.robot_dt[sl], self.success[sl], self.sent[sl],
-            self.phase[sl], dt,
+            self.phase[sl], dt, None if self.held is None else self.held.copy(),
         )  # fmt: skip
 
 
@@ -902,17 +953,17 @@ class _RobotStages(CycleStages):
         if self.sigint.raised:
             self.end_kind, self.end_reason = "sigint", "Ctrl-C (SIGINT)"
             return None
-        if self.rec.k >= self.n_track:
-            return None
-        if t > self.t_hold_end:
+        out_of_log = self.rec.k >= self.n_track
+        if t > self.t_hold_end or out_of_log:
             speed = float(np.max(np.abs(state.v))) if state.v.size else 0.0
             if speed <= self.rest_speed:
                 self.end_reason = f"the arm is at rest after the hold (max |v| = {speed:.4f} rad/s)"
                 return None
-            if t > self.t_rest_end:
+            if t > self.t_rest_end or out_of_log:
+                self.end_kind = "not_at_rest"
                 self.end_reason = (
-                    f"the arm was not at rest after the hold: max |v| = {speed:.4f} rad/s > "
-                    f"{self.rest_speed} rad/s"
+                    f"the arm was not at rest {self.t_rest_end - self.t_hold_end:g} s after the "
+                    f"hold: max |v| = {speed:.4f} rad/s > {self.rest_speed} rad/s"
                 )
                 return None
         self.layer.check_state(state.q, state.v)
@@ -970,7 +1021,7 @@ class _RobotStages(CycleStages):
         if layer.clipped_steps + layer.rate_limited_steps > acted_before:
             # the layer changed the torque: a rate-aware law's torque state continues from what
             # the joint received, not from what it asked (no windup against the layer)
-            self.ctrl.hold(told)
+            self.ctrl.sync(told)
         return sent
 
     def apply(self, tau: np.ndarray) -> None:

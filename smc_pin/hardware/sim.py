@@ -98,6 +98,7 @@ class SimInterface:
         self._open = False
         self._started = False
         self._tau = np.zeros(robot.nv)
+        self._held = np.zeros(robot.nv)
         self.ticks = 0
         self.missed_ticks = 0
 
@@ -113,13 +114,24 @@ class SimInterface:
         """Put the arm at `q0`, at rest, held (nothing integrates before the first `read`)."""
         robot, dt = self.robot, self.control_period
         v0 = np.zeros(robot.nv)
-        self.plant.reset(self.q0, v0)
+        try:
+            self.plant.reset(self.q0, v0)
+        except Exception as exc:  # a plant closed by an earlier stop() (a PyBullet client)
+            raise HardwareError(
+                f"the plant cannot be reset ({type(exc).__name__}: {exc}); stop() closed it: "
+                "give this SimInterface a new plant"
+            ) from exc
+        # the drive, the sensor's torque pipeline and the command all start from the torque
+        # that holds the arm at q0: the first ticks apply it, never zero
+        bias = self.plant.bias_torque(self.q0, v0)
         self._sense = self._sensor_model.make(robot, dt, self.seed)
+        self._sense.reset(bias)
         self._drive = self._actuator_model.make(robot.nv, dt)
-        self._drive.reset(self.plant.bias_torque(self.q0, v0))
+        self._drive.reset(bias)
         self._q, self._v = self.q0.copy(), v0
         self._t = 0.0
-        self._tau[:] = 0.0 if self.compensates_gravity else self.plant.bias_torque(self.q0, v0)
+        self._tau[:] = 0.0 if self.compensates_gravity else bias
+        self._held = self._tau.copy()
         self._open, self._started = True, False
         self.ticks = self.missed_ticks = 0
         return self
@@ -135,6 +147,16 @@ class SimInterface:
     def _measure(self) -> JointState:
         q, v = self._sense.measure(self._q, self._v)
         return JointState(np.array(q, dtype=float), np.array(v, dtype=float), self._t, 1.0)
+
+    def held_torque(self) -> np.ndarray:
+        """The command the arm is held with before the first `write` `(nv,)` [N·m].
+
+        What its drive holds (the plant's bias torque at `q0`), as `write` takes it: zero
+        when the interface adds gravity itself. `ControlLoop` starts the law from it.
+        """
+        if not self._open:
+            raise HardwareError("SimInterface.held_torque before entering (use a with block)")
+        return self._held.copy()
 
     def start_state(self) -> JointState:
         """The arm at rest where it starts, before torque control."""
@@ -192,5 +214,10 @@ class SimInterface:
         self._tau = as_vector(tau, self.robot.nv, "tau").copy()
 
     def stop(self) -> None:
-        """End the run (idempotent)."""
+        """End the run and close the plant (idempotent).
+
+        A plant with resources (a PyBullet client) is released here; Pinocchio and MuJoCo
+        plants can run again (`__enter__`), a closed PyBullet one cannot.
+        """
         self._open = False
+        self.plant.close()

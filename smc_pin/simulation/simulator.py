@@ -16,9 +16,9 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
-from tqdm import tqdm
 
 from smc_pin._jit import jit
+from smc_pin._progress import progress_bar
 from smc_pin._validation import as_vector, check_dt
 from smc_pin.controllers import Controller, JointController, TaskController
 from smc_pin.controllers.estimator import StateEstimator
@@ -89,7 +89,8 @@ def simulate(
         noise: Gaussian noise on the measured q and v (short for
             `sensor=SensorModel(noise=noise)`).
         sensor: what the controller reads and when its torque lands; default exact.
-        estimator: turns the sensor's output into the controller's input (reset first).
+        estimator: turns the sensor's output into the controller's input (reset first, as
+            the controller is: every run starts from the initial estimates).
         actuator: the drive, on the plant's side: what it does to each torque that lands
             (`ActuatorModel`); default none. It starts from the torque that holds the arm at
             `q0` (the plant's `bias_torque(q0, v0)`), as a robot holds itself before the
@@ -169,6 +170,7 @@ def simulate(
     sense = sensing.make(robot, dt, seed)
     exact = sensing.is_exact
     lead = 0.0
+    controller.reset()  # a run starts from the controller's initial state (its estimator too)
     if estimator is not None:
         estimator.reset()
         lead = estimator.lead
@@ -195,7 +197,7 @@ def simulate(
     if not joint_space:
         for key in ("q_d", "v_d", "q_error"):
             rec[key].fill(np.nan)
-    bar = tqdm(
+    bar = progress_bar(
         total=n_steps, desc="simulating", unit="step", delay=2.0, disable=not progress, leave=False
     )
     engine.reset(q, v)
