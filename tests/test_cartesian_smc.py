@@ -15,7 +15,7 @@ import pinocchio as pin
 import pytest
 
 from smc_pin import ConfigurationError, InputError, PaperRegressor, SlotineLiRegressor
-from smc_pin.controllers import CartesianSMC, RobustGains
+from smc_pin.controllers import CartesianSMC, LawGains, RobustGains, TaskOptions
 from smc_pin.simulation import (
     MeasurementNoise,
     SimulationResult,
@@ -84,17 +84,21 @@ def near(robot, q, rng, spread=0.3):
     return np.asarray(pin.integrate(robot.model, q, rng.uniform(-spread, spread, robot.nv)))
 
 
+_LAW = ("Kd", "Gamma", "eta0", "boundary_layer", "robust", "nominal")
+
+
 def plain_controller(name, frame, mode, **kwargs):
-    """A CartesianSMC with plain fixed gains (no layer, no nominal, no limits)."""
+    """A CartesianSMC with plain fixed gains (no layer, no nominal, no limits).
+
+    `kwargs`: `Lambda`, the fields of `LawGains` and of `TaskOptions`.
+    """
     reg = base_regressor(name)
-    gains = {
-        "Lambda": 4.0,
-        "Kd": 3.0,
-        "Gamma": 0.5,
-        "eta0": 0.1 * np.ones(reg.n_params),
-    }
-    gains.update(kwargs)
-    return CartesianSMC(reg, frame, mode, **gains)
+    lam = kwargs.pop("Lambda", 4.0)
+    law = {"Kd": 3.0, "Gamma": 0.5, "eta0": 0.1 * np.ones(reg.n_params)}
+    law.update({k: kwargs.pop(k) for k in _LAW if k in kwargs})
+    return CartesianSMC(
+        reg, frame, mode, Lambda=lam, gains=LawGains(**law), task=TaskOptions(**kwargs)
+    )
 
 
 # --- 1. J̇ convention -----------------------------------------------------------------------
@@ -255,7 +259,7 @@ def test_one_step_by_hand_ur5_pose_plain_law():
     gamma = rng.uniform(0.5, 2.0, m)
     eta0 = rng.uniform(0.1, 1.0, m)
     dt = 2e-3
-    ctrl = CartesianSMC(reg, "tool0", "pose", Lambda=lam, Kd=kd, Gamma=gamma, eta0=eta0)
+    ctrl = CartesianSMC(reg, "tool0", "pose", Lambda=lam, gains=LawGains(kd, gamma, eta0))
     q = near(robot, robot.home(), rng)
     v = rng.standard_normal(6)
     fid = robot.frame_id("tool0")
@@ -534,13 +538,9 @@ def test_su_leung_static_target_converges(basis):
         reg,
         "tip",
         "position",
-        axes=XZ,
         Lambda=5.0,
-        Kd=5.0,
-        Gamma=0.2,
-        eta0=0.2 * np.ones(reg.n_params),
-        boundary_layer=0.05,
-        nominal="urdf",
+        gains=LawGains(5.0, 0.2, 0.2 * np.ones(reg.n_params), 0.05, nominal="urdf"),
+        task=TaskOptions(axes=XZ),
     )
     q0 = robot.home()
     start = frame_pose(robot, q0, "tip").translation[[0, 2]]
@@ -931,8 +931,8 @@ def test_posture_on_continuous_joints_and_rejected_step_keeps_it():
     frame = robot.end_effector_frame
     q_p = robot.configuration([3.0, -2.9])
     ctrl = CartesianSMC(
-        SlotineLiRegressor(robot), frame, "position", axes=(0,), Lambda=3.0, Kd=2.0,
-        Gamma=0.1, eta0=0.1, posture=q_p,
+        SlotineLiRegressor(robot), frame, "position", Lambda=3.0, gains=LawGains(2.0, 0.1, 0.1),
+        task=TaskOptions(axes=(0,), posture=q_p),
     )  # fmt: skip
     assert ctrl.redundant
     q = robot.configuration([-3.0, 2.8])  # across ±π from the posture

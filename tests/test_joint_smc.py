@@ -14,7 +14,7 @@ from smc_pin import (
     PaperRegressor,
     SlotineLiRegressor,
 )
-from smc_pin.controllers import JointSMC, RobustGains
+from smc_pin.controllers import DriveSpec, JointSMC, LawOptions, LayerSpec, RobustGains
 from smc_pin.simulation import (
     Friction,
     chattering_index,
@@ -344,7 +344,7 @@ def test_explicit_nominal_vector_and_bad_nominal():
 
 def test_torque_limit_scales_whole_vector_and_freezes_adaptation():
     limit = np.array([0.5, 0.2])
-    ctrl = _paper_controller(torque_limit=limit)
+    ctrl = _paper_controller(drive=DriveSpec(torque_limit=limit))
     free = _paper_controller()
     rng = np.random.default_rng(53)
     q, v, q_d, v_d, a_d = _random_paper_state(rng)
@@ -356,7 +356,7 @@ def test_torque_limit_scales_whole_vector_and_freezes_adaptation():
     np.testing.assert_array_equal(ctrl.eta, ETA0)  # anti-windup
     # a small error: no saturation, the plain law and its adaptation
     _, _, v_r, _ = _hand_kinematics(q, v, q_d, v_d, a_d, LAMBDA * np.eye(2))
-    big = _paper_controller(torque_limit=1e6)
+    big = _paper_controller(drive=DriveSpec(torque_limit=1e6))
     u = big.step(q, v_r + 1e-3, q_d, v_d, a_d, 1e-3)
     free = _paper_controller()
     np.testing.assert_allclose(u, free.step(q, v_r + 1e-3, q_d, v_d, a_d, 1e-3), atol=1e-12)
@@ -366,7 +366,7 @@ def test_torque_limit_scales_whole_vector_and_freezes_adaptation():
 
 def test_inertia_scaled_kd_is_k_times_model_inertia():
     robot = _paper_arm()
-    ctrl = _paper_controller(Kd=5.0, inertia_scaled=True)
+    ctrl = _paper_controller(Kd=5.0, options=LawOptions(inertia_scaled=True))
     rng = np.random.default_rng(54)
     for _ in range(3):
         q, v, q_d, v_d, a_d = _random_paper_state(rng)
@@ -385,9 +385,7 @@ def test_layer_bandwidth_widens_the_layer_by_hand():
     phi = np.array([0.05, 0.08])
     M_ref = _full_inertia(robot, np.array([-1.0, 0.5]))
     bandwidth = 20.0
-    ctrl = _paper_controller(
-        boundary_layer=phi, layer_bandwidth=bandwidth, layer_inertia=M_ref, eta0=[5.0, 3.0, 4.0]
-    )
+    ctrl = _paper_controller(boundary_layer=LayerSpec(phi, bandwidth, M_ref), eta0=[5.0, 3.0, 4.0])
     L_inv = np.linalg.inv(np.linalg.cholesky(M_ref))
     rng = np.random.default_rng(55)
     widened = 0

@@ -14,7 +14,13 @@ import pinocchio as pin
 import pytest
 
 from smc_pin import ConfigurationError
-from smc_pin.controllers import BoundEstimationLaw
+from smc_pin.controllers import (
+    BoundEstimationLaw,
+    LawGains,
+    LawOptions,
+    LayerSpec,
+    TaskOptions,
+)
 from smc_pin.controllers.task_space import _damped_inverse, log3, svd_work
 from smc_pin.plants import PinocchioPlant
 from smc_pin.simulation import Friction
@@ -101,7 +107,7 @@ def test_inertia_scaled_gains_are_cholesky_products():
     rng = np.random.default_rng(14)
     n, m = 4, 6
     K = _spd(rng, n)
-    law = BoundEstimationLaw(n, m, Kd=K, Gamma=1.0, eta0=0.1, inertia_scaled=True)
+    law = BoundEstimationLaw(n, m, LawGains(K, 1.0, 0.1), LawOptions(inertia_scaled=True))
     M = _spd(rng, n)
     upper = np.triu(M) + np.tril(np.full((n, n), 123.0), -1)  # what crba fills, and garbage
     law.set_inertia(upper)
@@ -121,12 +127,8 @@ def test_layer_widening_with_inertia_scaled_by_hand():
     law = BoundEstimationLaw(
         n,
         m,
-        Kd=2.0,
-        Gamma=1.0,
-        eta0=eta0,
-        boundary_layer=phi,
-        layer_bandwidth=bandwidth,
-        inertia_scaled=True,
+        LawGains(2.0, 1.0, eta0, boundary_layer=LayerSpec(phi, bandwidth)),
+        LawOptions(inertia_scaled=True),
     )
     Phi = rng.standard_normal((n, m))
     M = _spd(rng, n) * 0.01
@@ -185,6 +187,7 @@ def test_single_joint_arm_runs_joint_and_cartesian_steps():
     np.testing.assert_allclose(reg(q, v, v_r, a_r) @ reg.parameters(), M @ a_r + C @ v_r + g)
     ctrl = JointSMC(reg, 5.0, 5.0, 0.1, 0.1, boundary_layer=0.05)
     assert np.all(np.isfinite(ctrl.step(q, v, q + 0.1, v, a_r, 1e-3)))
-    cart = CartesianSMC(reg, "tool", "position", axes=(0,), Lambda=5.0, Kd=5.0, Gamma=0.1, eta0=0.1)
+    cart = CartesianSMC(reg, "tool", "position", Lambda=5.0, gains=LawGains(5.0, 0.1, 0.1),
+                        task=TaskOptions(axes=(0,)))  # fmt: skip
     tau = cart.step(q, v, np.array([0.05]), np.zeros(1), np.zeros(1), 1e-3)
     assert tau.shape == (1,) and np.all(np.isfinite(tau)) and np.isfinite(cart.sigma_min)

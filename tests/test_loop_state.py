@@ -23,7 +23,13 @@ import pinocchio as pin
 import pytest
 
 from smc_pin.cli.run import EXIT_CODES
-from smc_pin.controllers import ComputedTorque, JointController, JointSMC, StateObserver
+from smc_pin.controllers import (
+    ComputedTorque,
+    DriveSpec,
+    JointController,
+    JointSMC,
+    StateObserver,
+)
 from smc_pin.hardware import STOP_KINDS, ControlLoop, SafetyLimits, SimInterface
 from smc_pin.hardware.loop import _AppliedTorque
 from smc_pin.plants import PinocchioPlant
@@ -57,7 +63,7 @@ def test_a_missed_tick_never_widens_the_torque_budget(law: str) -> None:
         ctrl: JointController = JointSMC.auto(robot, 1e-3, q_ref=q0, actuator=drive,
                                               reaching_bandwidth=None)  # fmt: skip
     else:
-        ctrl = ComputedTorque(robot, 400.0, 40.0, actuator=drive)
+        ctrl = ComputedTorque(robot, 400.0, 40.0, drive=DriveSpec(actuator=drive))
     ctrl.hold(_bias(robot, q0))
     zero = np.zeros(robot.nv)
     q_d = q0 + 0.3  # far off: the demand moves the torque at the rate limit

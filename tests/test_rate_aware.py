@@ -18,9 +18,16 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from smc_pin.controllers import CartesianSMC, JointSMC, StateObserver, arm_controllers
+from smc_pin.controllers import (
+    CartesianSMC,
+    JointSMC,
+    LawGains,
+    StateObserver,
+    TorqueState,
+    arm_controllers,
+)
 from smc_pin.controllers.gains import observer_noise_gains, rate_aware_design
-from smc_pin.controllers.law import BoundEstimationLaw, TorqueRateLimiter
+from smc_pin.controllers.law import BoundEstimationLaw
 from smc_pin.controllers.reaching import ReachingGovernor
 from smc_pin.errors import ConfigurationError, InputError
 from smc_pin.plants import PinocchioPlant
@@ -125,7 +132,7 @@ def test_the_reaching_phase_is_bounded_and_closed():
 
 
 def test_the_torque_state_moves_by_the_rate_budget_along_the_demand():
-    limiter = TorqueRateLimiter(3, (1000.0, 1000.0, 500.0))
+    limiter = TorqueState(3, (1000.0, 1000.0, 500.0))
     limiter.hold(np.zeros(3))
     u = np.array([10.0, -2.0, 1.0])
     assert limiter.apply(u, 1e-3)
@@ -138,7 +145,7 @@ def test_the_torque_state_moves_by_the_rate_budget_along_the_demand():
 
 
 def test_the_first_order_torque_state_follows_a_share_per_period():
-    limiter = TorqueRateLimiter(1, 1e6, torque_bandwidth=100.0)
+    limiter = TorqueState(1, 1e6, torque_bandwidth=100.0)
     limiter.hold([0.0])
     u = np.array([1.0])
     limiter.apply(u, 1e-3)
@@ -146,7 +153,7 @@ def test_the_first_order_torque_state_follows_a_share_per_period():
 
 
 def test_a_law_does_not_adapt_in_a_rate_limited_period():
-    law = BoundEstimationLaw(2, 3, Kd=10.0, Gamma=1.0, eta0=0.1, torque_rate_limit=1000.0)
+    law = BoundEstimationLaw(2, 3, LawGains(10.0, 1.0, 0.1), torque_state=TorqueState(2, 1000.0))
     law.hold(np.zeros(2))
     Phi = np.ascontiguousarray(np.arange(6.0).reshape(2, 3))
     out = np.empty(2)
@@ -155,9 +162,9 @@ def test_a_law_does_not_adapt_in_a_rate_limited_period():
     assert np.max(np.abs(out)) == pytest.approx(1.0)
     np.testing.assert_array_equal(law.eta, np.full(3, 0.1))
     small = np.array([1e-4, 0.0])
-    free = BoundEstimationLaw(2, 3, Kd=10.0, Gamma=1.0, eta0=0.1)
+    free = BoundEstimationLaw(2, 3, LawGains(10.0, 1.0, 0.1))
     demand = free.torque(Phi, small, 1e-3, np.empty(2)).copy()
-    law.hold(demand + 0.5, keep=False)  # within 1 N·m of what it will demand
+    law.sync(demand + 0.5)  # within 1 N·m of what it will demand
     law.torque(Phi, small, 1e-3, out)  # within the budget: adapts
     assert not law.rate_limited
     np.testing.assert_allclose(out, demand)

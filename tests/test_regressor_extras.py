@@ -197,49 +197,41 @@ def test_joint_smc_with_extras_runs_and_adapts_the_extra_bounds():
 
 def test_auto_scales_of_the_extras():
     """Armature: the joint's inertia M_ii(q_ref); friction: 1 % of the effort limit."""
-    from smc_pin.controllers.gains import auto_joint_gains, parameter_scales
+    from smc_pin.controllers.gains import AutoGains, parameter_scales
 
     robot = cached_robot("ur5")
     reg = SlotineLiRegressor(robot, "base", EXTRAS)
     q_ref = robot.home()
-    gains = auto_joint_gains(reg, 1e-3, q_ref=q_ref)
-    a = gains["eta0"] / 0.02  # η̂(0) = 0.02 a
+    gains = AutoGains.design(reg, 1e-3, q_ref=q_ref)
+    a = np.asarray(gains.eta0) / 0.02  # η̂(0) = 0.02 a
     mass = pin.crba(robot.model, robot.model.createData(), q_ref)
     floor = parameter_scales(reg.parameters())[-1]  # the floor a zero nominal gets
     np.testing.assert_allclose(a[reg.extra_columns("armature")], np.maximum(np.diag(mass), floor))
     for name in ("viscous", "coulomb"):
         np.testing.assert_allclose(a[reg.extra_columns(name)], 0.01 * robot.effort_limit)
-    rigid = auto_joint_gains(SlotineLiRegressor(robot, "base"), 1e-3, q_ref=q_ref)
-    np.testing.assert_allclose(a[: reg.n_rigid], rigid["eta0"] / 0.02)
-    np.testing.assert_array_equal(gains["nominal"][reg.n_rigid :], 0.0)
+    rigid = AutoGains.design(SlotineLiRegressor(robot, "base"), 1e-3, q_ref=q_ref)
+    np.testing.assert_allclose(a[: reg.n_rigid], np.asarray(rigid.eta0) / 0.02)
+    np.testing.assert_array_equal(np.asarray(gains.nominal)[reg.n_rigid :], 0.0)
 
 
 def test_gains_files_name_the_regressor_with_its_extras(tmp_path):
-    from smc_pin.controllers.gains import auto_joint_gains
-    from smc_pin.controllers.gains_file import (
-        GainsFile,
-        constructor_gains,
-        read_gains,
-        write_gains,
-    )
+    from smc_pin.controllers.gains import AutoGains
+    from smc_pin.controllers.gains_file import GainsFile, read_gains, write_gains
 
     robot = cached_robot("double_pendulum")
     reg = SlotineLiRegressor(robot, "base", ("armature", "coulomb"), coulomb_epsilon=0.02)
-    gains = auto_joint_gains(reg, 1e-3)
-    gains.pop("estimator")
+    gains = AutoGains.design(reg, 1e-3)
     path = write_gains(
         tmp_path / "g.toml",
-        GainsFile("JointSMC", reg.n_params, 1e-3, gains, regressor=reg.describe()),
+        GainsFile("JointSMC", reg.n_params, gains, regressor=reg.describe()),
     )
     text = path.read_text()
     assert 'extras = ["armature", "coulomb"]' in text and "coulomb_epsilon = 0.02" in text
     back = read_gains(path)
     assert back.regressor == reg.describe()
-    allowed = {"Lambda", "Kd", "inertia_scaled", "Gamma", "eta0", "boundary_layer"}
-    allowed |= {"layer_bandwidth", "robust", "nominal", "torque_limit"}
-    args = (back, "JointSMC", robot, reg.n_params, allowed)
     same = SlotineLiRegressor(robot, "base", ("coulomb", "armature"), coulomb_epsilon=0.02)
-    np.testing.assert_array_equal(constructor_gains(*args, regressor=same)["Gamma"], gains["Gamma"])
+    back.check("JointSMC", same)
+    np.testing.assert_array_equal(back.gains.Gamma, gains.Gamma)
     # as many columns, other extras or another ε: refused
     for other in (
         SlotineLiRegressor(robot, "base", ("armature", "viscous")),
@@ -247,7 +239,7 @@ def test_gains_files_name_the_regressor_with_its_extras(tmp_path):
     ):
         assert other.n_params == reg.n_params
         with pytest.raises(ConfigurationError, match="regressor the gains were tuned with"):
-            constructor_gains(*args, regressor=other)
+            back.check("JointSMC", other)
     # JointSMC.from_gains builds the controller with the extras regressor
     ctrl = JointSMC.from_gains(same, path)
     assert ctrl.eta.shape == (reg.n_params,)

@@ -26,7 +26,7 @@ from smc_pin import (
     simulate,
 )
 from smc_pin.benchmarks.safety import eta_long_run
-from smc_pin.controllers import ComputedTorque
+from smc_pin.controllers import ComputedTorque, DriveSpec, LawOptions
 
 from .conftest import cached_robot
 
@@ -282,7 +282,7 @@ def test_torque_limits_never_exceeded_and_eta_frozen_while_saturated():
 
 def test_computed_torque_limit_scales_the_whole_vector():
     robot = cached_robot("ur5")
-    ctrl = ComputedTorque(robot, 1e4, 1e2, torque_limit="urdf")
+    ctrl = ComputedTorque(robot, 1e4, 1e2, drive=DriveSpec(torque_limit="urdf"))
     q = robot.home()
     tau = ctrl.step(q, np.zeros(6), np.asarray(q) + 0.5, np.zeros(6), np.zeros(6), 1e-3)
     free = ComputedTorque(robot, 1e4, 1e2).step(
@@ -318,7 +318,9 @@ def test_eta_drifts_with_noise_as_thick_as_the_layer_unless_leakage_or_cap():
 
 def test_eta_max_is_respected():
     robot = cached_robot("su_leung_2link")
-    ctrl = JointSMC(SlotineLiRegressor(robot, "base"), 4.0, 8.0, 50.0, 0.0, eta_max=0.2)
+    ctrl = JointSMC(
+        SlotineLiRegressor(robot, "base"), 4.0, 8.0, 50.0, 0.0, options=LawOptions(eta_max=0.2)
+    )
     q = robot.configuration([0.5, 0.5])
     for _ in range(50):
         ctrl.step(q, np.ones(2), robot.configuration([0.0, 0.0]), np.zeros(2), np.zeros(2), 1e-3)

@@ -137,17 +137,14 @@ def test_gains_files_round_trip_exactly(tmp_path):
     factors = {"Lambda": 1.3, "Kd_scale": 0.7, "Gamma_scale": 2.1, "eta0_scale": 0.4}
     sensor = SensorModel.realistic()
     gains = trial_gains(reg, 1e-3, factors, q_ref=robot.home(), sensor=sensor, cartesian=False)
-    estimator = gains.pop("estimator")
-    observer = {"bandwidth": estimator.bandwidth, "delay_periods": estimator.delay_periods}
-    path = write_gains(
-        tmp_path / "g.toml", GainsFile("JointSMC", reg.n_params, 1e-3, gains, observer)
-    )
+    path = write_gains(tmp_path / "g.toml", GainsFile("JointSMC", reg.n_params, gains))
     back = read_gains(path)
-    assert set(back.gains) == {k for k, v in gains.items() if v is not None}
-    for key, value in back.gains.items():
-        assert np.array_equal(np.asarray(value), np.asarray(gains[key])), key
+    assert back.gains == gains  # every field, the observer's included, bit for bit
+    for f in dataclasses.fields(gains):
+        assert np.array_equal(np.asarray(getattr(back.gains, f.name)),
+                              np.asarray(getattr(gains, f.name))), f.name  # fmt: skip
     loaded = JointSMC.from_gains(reg, path)
-    direct = JointSMC(reg, **gains, estimator=StateObserver(robot, 1e-3, **observer))
+    direct = JointSMC.from_auto_gains(reg, gains)
     assert isinstance(loaded.estimator, StateObserver) and loaded.estimator.delay_periods == 1
     q, v = robot.home(), np.full(robot.nv, 0.1)
     for _ in range(3):
@@ -158,13 +155,10 @@ def test_gains_files_round_trip_exactly(tmp_path):
     assert loaded.Lambda[0, 0] == 1.3 * 100.0
     # the same for a Cartesian controller, whose file names its task
     cgains = trial_gains(reg, 1e-3, factors, q_ref=robot.home(), sensor=None, cartesian=True)
-    cgains.pop("estimator")
     frame = robot.end_effector_frame
     cpath = write_gains(
         tmp_path / "c.toml",
-        GainsFile(
-            "CartesianSMC", reg.n_params, 1e-3, cgains, None, {"frame": frame, "mode": "pose"}
-        ),
+        GainsFile("CartesianSMC", reg.n_params, cgains, {"frame": frame, "mode": "pose"}),
     )
     cart = CartesianSMC.from_gains(reg, cpath)
     assert cart.frame == frame and cart.mode == "pose" and cart.estimator is None
@@ -401,3 +395,40 @@ def test_new_tuning_keys_are_checked():
     ):
         with pytest.raises(ConfigurationError, match=text):
             _spec(**bad)
+
+
+def test_best_gains_of_a_study_with_a_drive_rebuild_the_tuned_controller(client, tmp_path):
+    """best_gains.toml holds the trials' own gains (the drive's terms included): loaded into
+    new controllers, they give the pick's held-out figures again, to 1e-9."""
+    from dataclasses import replace
+
+    from smc_pin.campaign import episodes_of, run_episode
+
+    data = {
+        "campaign": {
+            "name": "drive",
+            "episodes": 2,
+            "duration": 0.4,
+            "robots": ["panda"],
+            "plants": ["pinocchio"],
+            "sensing": ["exact"],
+            "actuator": "franka",
+        },
+        "perturbations": {"payload_kg": [0.0, 1.0]},
+        "tuning": {"objective": "p95_rms", "held_out_candidates": 1, "batch": 2},
+    }
+    spec = TuningSpec.from_dict(data)
+    result = tune(spec, 2, tmp_path, client=client, progress=False, log=None)
+    picked = result.held_out["tuned" if "tuned" in result.held_out else "auto"]
+    path = tmp_path / "best_gains.toml"
+    rebuilt = JointSMC.from_gains(cached_robot("panda"), path)
+    assert rebuilt.law.torque_rate_limit is not None and rebuilt.governor is not None
+    held_spec = replace(spec.campaign, seed=spec.held_out_seed, episodes=spec.campaign.episodes)
+
+    def from_file(setup):
+        return JointSMC.from_gains(setup.regressor, path), None
+
+    again = summarize_rows([run_episode(ep, from_file) for ep in episodes_of(held_spec)])
+    assert again.episodes == picked.episodes and again.failed == picked.failed == 0
+    for name in ("p50_rms", "p95_rms", "mean_rms", "max_rms", "max_torque_rate"):
+        assert getattr(again, name) == pytest.approx(getattr(picked, name), rel=1e-9), name

@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from smc_pin.controllers import JointSMC
+from smc_pin.controllers import JointSMC, LawOptions
 from smc_pin.regressor import SlotineLiRegressor
 from smc_pin.robot import load_robot
 from smc_pin.simulation import MeasurementNoise, simulate
@@ -56,7 +56,7 @@ def eta_long_run(
         0.1,
         boundary_layer=0.05,
         nominal="urdf",
-        leakage=leakage,
+        options=LawOptions(leakage=leakage),
     )
     q0 = robot.configuration([-1.2, 0.9])
     result = simulate(

@@ -23,6 +23,7 @@ from smc_pin.controllers import (
     ComputedTorque,
     JointController,
     JointSMC,
+    LawGains,
     SlotineLiAdaptive,
     TaskComputedTorque,
 )
@@ -197,7 +198,9 @@ def time_robot(robot: Robot, repeats: int = 2000, controllers: bool = True) -> l
             calls[name] = _stepper(ctrl, q, v, q_d, a)
         cart = CartesianSMC.auto(base, frame, "pose", 1e-3)
         calls["CartesianSMC.auto step (pose)"] = lambda: cart.step(q, v, pose, twist, twist, 1e-3)
-        plain_cart = CartesianSMC(base, frame, "pose", **plain)
+        plain_cart = CartesianSMC(
+            base, frame, "pose", Lambda=5.0, gains=LawGains(5.0, 0.1, 0.1, boundary_layer=0.05)
+        )
         calls["CartesianSMC step (pose)"] = lambda: plain_cart.step(q, v, pose, twist, twist, 1e-3)
         tct = TaskComputedTorque(robot, frame, "pose", Kp=100.0, Kd=20.0)
         calls["TaskComputedTorque step (pose)"] = lambda: tct.step(q, v, pose, twist, twist, 1e-3)

@@ -18,29 +18,40 @@ from smc_pin.controllers.factory import (
     arm_controllers,
     arm_estimator,
 )
+from smc_pin.controllers.gains import AutoGains, ObserverGains
 from smc_pin.controllers.inertia import ModelInertia
 from smc_pin.controllers.joint_reference import JointReference
 from smc_pin.controllers.joint_smc import JointSMC
-from smc_pin.controllers.law import BoundEstimationLaw, RobustGains, sat
+from smc_pin.controllers.law import BoundEstimationLaw, sat
+from smc_pin.controllers.law_gains import LawGains, LawOptions, LayerSpec, RobustGains
+from smc_pin.controllers.reaching import ReachingSpec
 from smc_pin.controllers.smc_base import SlidingModeController
 from smc_pin.controllers.state_observer import StateObserver
 from smc_pin.controllers.task_computed_torque import TaskComputedTorque
-from smc_pin.controllers.task_space import TASK_MODES, TaskSpace, as_pose, log3
+from smc_pin.controllers.task_space import TASK_MODES, TaskOptions, TaskSpace, as_pose, log3
+from smc_pin.controllers.torque_state import DriveSpec, TorqueState
 from smc_pin.controllers.velocity_filter import VelocityFilter
 
 __all__ = [
     "ARM_CLASSIC_SIZED_KG",
     "ARM_CONTROLLERS",
     "TASK_MODES",
+    "AutoGains",
     "BoundEstimationLaw",
     "CartesianSMC",
     "ClassicSMC",
     "ComputedTorque",
     "Controller",
+    "DriveSpec",
     "JointController",
     "JointReference",
     "JointSMC",
+    "LawGains",
+    "LawOptions",
+    "LayerSpec",
     "ModelInertia",
+    "ObserverGains",
+    "ReachingSpec",
     "RobustGains",
     "SlidingModeController",
     "SlotineLiAdaptive",
@@ -48,7 +59,9 @@ __all__ = [
     "StateObserver",
     "TaskComputedTorque",
     "TaskController",
+    "TaskOptions",
     "TaskSpace",
+    "TorqueState",
     "VelocityFilter",
     "arm_controller",
     "arm_controllers",

@@ -15,8 +15,7 @@ inverse `J⁺` near singularities and the null-space posture of redundant arms: 
 
 from __future__ import annotations
 
-import inspect
-from collections.abc import Mapping, Sequence
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -28,33 +27,42 @@ from smc_pin._jit import jit
 from smc_pin._validation import as_gain_matrix, as_vector, check_dt
 from smc_pin.controllers.base import TaskController
 from smc_pin.controllers.estimator import StateEstimator, lead_task_reference
-from smc_pin.controllers.gains import SensorSpec, auto_joint_gains
-from smc_pin.controllers.gains_file import constructor_gains, read_gains
-from smc_pin.controllers.law import RobustGains
-from smc_pin.controllers.smc_base import ActuatorSpec, SlidingModeController, resolve_actuator
+from smc_pin.controllers.gains import AutoGains, SensorSpec, posture_gain
+from smc_pin.controllers.gains_file import read_gains
+from smc_pin.controllers.law_gains import LawGains, LawOptions
+from smc_pin.controllers.legacy import apply_moved, law_gains_of, sort_moved
+from smc_pin.controllers.smc_base import SlidingModeController
 from smc_pin.controllers.task_space import (
     _NOT_ROTATION,
+    TaskOptions,
     TaskSpace,
     _check_target,
     _damped_inverse,
     _task_error,
 )
-from smc_pin.errors import ConfigurationError, InputError
+from smc_pin.controllers.torque_state import ActuatorSpec, DriveSpec, resolve_actuator
+from smc_pin.errors import InputError
 from smc_pin.regressor import Regressor, SlotineLiRegressor
 from smc_pin.robot import Robot
 
 __all__ = ["CartesianSMC", "task_space_gains"]
 
+_DESIGNED: Any = object()  # the estimator of the gains' own design
+_TASK_FIELDS = ("axes", "singular_threshold", "max_damping", "posture", "posture_gain")
+
 
 def task_space_gains(
     gains: dict[str, Any], robot: Robot, actuator: ActuatorSpec | None
 ) -> dict[str, Any]:
-    """`auto_joint_gains` made fit for the task space (a new dict).
+    """Deprecated: `AutoGains.for_task_space()` (on the record `AutoGains.design` returns).
 
-    The joint reaching governor and velocity bound are dropped; rate-aware gains (a Λ per
-    joint) get one Λ in task space, the smallest, and, in place of the governor, the feedback
-    torque bounded at `τ̇_max,j / (2 k_j)` per joint (what the torque state can follow).
+    The dict of `auto_joint_gains` made fit for the task space (a new dict), as it was.
     """
+    warnings.warn(
+        "task_space_gains is deprecated: use AutoGains.for_task_space()",
+        DeprecationWarning,
+        stacklevel=2,
+    )
     out = dict(gains)
     out.pop("max_reaching_velocity", None)
     out.pop("reaching_bandwidth", None)
@@ -75,22 +83,15 @@ class CartesianSMC(SlidingModeController, TaskController):
         mode: `"position"` (the frame origin, 3-D or the `axes` chosen) or `"pose"` (6-D,
             orientation error from the SO(3) log).
         Lambda: Λ in task space, positive definite: scalar, `(k,)` or `(k, k)` [1/s].
-        Kd: K_d (joint space), positive definite [N·m·s/rad] (per unit inertia [1/s] with
-            `inertia_scaled`).
-        Gamma: adaptation rates Γ_i > 0, scalar or `(m,)`.
-        eta0: initial bound estimates η̂_i(0) ≥ 0, scalar or `(m,)`.
-        boundary_layer: φ_j > 0 [rad/s] on `s`, or None.
-        robust: the gains of the robust law (17)–(21), or None.
-        nominal: None, `"urdf"` or `(m,)`: nominal parameters α₀.
-        axes: position mode only: the world axes controlled, e.g. `(0, 2)` for the x–z plane.
-        singular_threshold: ε [same unit as J's singular values]: damping starts below it.
-        max_damping: λ_max, the damping at a singularity.
-        posture: the posture `(nq,)` held in the null space of redundant arms; default: the
-            configuration at the first step after construction or `reset()`.
-        posture_gain: k_n > 0 [1/s].
-        layer_bandwidth, layer_inertia, inertia_scaled, torque_limit, adaptive, eta_max,
-            leakage, estimator, actuator, feedback_limit, disturbance_feedforward,
-            torque_bandwidth: as for `JointSMC`.
+        gains: the law's gains (`LawGains`: K_d in joint space, Γ, η̂(0), the boundary layer on
+            `s`, the robust gains, the nominal parameters).
+        estimator: as for `JointSMC`.
+        task: the axes (position mode), the damped inverse's threshold and damping, the
+            posture held in the null space of redundant arms and its gain (`TaskOptions`).
+        options, drive: as for `JointSMC` (`LawOptions`, `DriveSpec`).
+        **moved: the keywords these records replaced (`Kd=`, `Gamma=`, `eta0=`, `axes=`,
+            `torque_limit=`, ...; `smc_pin.controllers.legacy.MOVED`), with a
+            `DeprecationWarning`.
 
     Raises:
         ConfigurationError: on an unknown mode, bad axes, bad gains.
@@ -104,71 +105,36 @@ class CartesianSMC(SlidingModeController, TaskController):
         mode: str = "position",
         *,
         Lambda: npt.ArrayLike,
-        Kd: npt.ArrayLike,
-        Gamma: npt.ArrayLike,
-        eta0: npt.ArrayLike,
-        boundary_layer: npt.ArrayLike | None = None,
-        robust: RobustGains | Mapping[str, float] | None = None,
-        nominal: str | npt.ArrayLike | None = None,
-        axes: Sequence[int] | None = None,
-        singular_threshold: float = 0.02,
-        max_damping: float = 0.02,
-        posture: npt.ArrayLike | None = None,
-        posture_gain: float = 5.0,
-        layer_bandwidth: float | None = None,
-        layer_inertia: npt.ArrayLike | None = None,
-        inertia_scaled: bool = False,
-        torque_limit: str | npt.ArrayLike | None = None,
-        adaptive: bool = True,
-        eta_max: npt.ArrayLike | None = None,
-        leakage: float = 0.0,
+        gains: LawGains | None = None,
         estimator: StateEstimator | None = None,
-        actuator: ActuatorSpec | None = None,
-        feedback_limit: npt.ArrayLike | None = None,
-        disturbance_feedforward: bool = False,
-        torque_bandwidth: float | None = None,
+        task: TaskOptions | None = None,
+        options: LawOptions | None = None,
+        drive: DriveSpec | None = None,
+        **moved: Any,
     ) -> None:
+        records = ("gains", "layer", "task", "options", "drive")
+        parts = sort_moved(type(self).__name__, moved, records)
         super().__init__(
-            regressor,
-            Kd=Kd,
-            Gamma=Gamma,
-            eta0=eta0,
-            boundary_layer=boundary_layer,
-            robust=robust,
-            nominal=nominal,
-            layer_bandwidth=layer_bandwidth,
-            layer_inertia=layer_inertia,
-            inertia_scaled=inertia_scaled,
-            torque_limit=torque_limit,
-            adaptive=adaptive,
-            eta_max=eta_max,
-            leakage=leakage,
-            estimator=estimator,
-            actuator=actuator,
-            feedback_limit=feedback_limit,
-            disturbance_feedforward=disturbance_feedforward,
-            torque_bandwidth=torque_bandwidth,
-        )
+            regressor, law_gains_of(type(self).__name__, gains, parts["gains"], parts["layer"]),
+            estimator=estimator, options=apply_moved(options, LawOptions, parts["options"]),
+            drive=apply_moved(drive, DriveSpec, parts["drive"]),
+        )  # fmt: skip
         self.task = TaskSpace(
-            self.robot,
-            frame,
-            mode,
-            axes=axes,
-            singular_threshold=singular_threshold,
-            max_damping=max_damping,
-            posture=posture,
-            posture_gain=posture_gain,
+            self.robot, frame, mode, apply_moved(task, TaskOptions, parts["task"])
         )
         self.Lambda = as_gain_matrix(Lambda, self.task.dim, "Lambda")
-        task = self.task
+        task_space = self.task
         # the kernel's arrays: q̇_r, q̈_r, s (views below); x̃, ẋ̃, scratch; constants; flags
         self._refs = np.zeros((3, self.nv))
         self._v_r, self._a_r, self._s = self._refs
-        self._task_rows = np.zeros((3, task.dim))
+        self._task_rows = np.zeros((3, task_space.dim))
         self.task.error = self._task_rows[0]
-        self._consts = np.array([task.singular_threshold, task.max_damping, task.posture_gain])
+        self._consts = np.array(
+            [task_space.singular_threshold, task_space.max_damping, task_space.posture_gain]
+        )
         self._flags = np.array(
-            [task.mode == "pose", task.redundant, self.robot.vector_space], dtype=np.int64
+            [task_space.mode == "pose", task_space.redundant, self.robot.vector_space],
+            dtype=np.int64,
         )
 
     @classmethod
@@ -187,27 +153,61 @@ class CartesianSMC(SlidingModeController, TaskController):
 
         Λ, K_d, Γ, η̂(0), the boundary layer and its bandwidth, the nominal parameters and the
         torque limits are those of `JointSMC.auto` (Λ applies to the task error); the posture
-        gain is `min(5, 0.005 / dt)` [1/s]. Overrides win; `q_ref` sets where the regressor's
-        column scales are measured. `sensor` (a `SensorModel`) builds the delay-compensating
-        observer in, as for `JointSMC.auto`; `actuator` makes it rate-aware, as there, with
-        one Λ in task space (the smallest of the joints') and, in place of the joint reaching
-        governor, the feedback torque bounded at `τ̇_max,j / (2 k_j)` per joint.
+        gain is `min(5, 0.005 / dt)` [1/s] (`AutoGains.for_task_space`). Overrides win: any
+        field of `AutoGains` or of `TaskOptions` (`axes`, `posture`, ...), `estimator`;
+        `q_ref` sets where the regressor's column scales are measured. `sensor` (a
+        `SensorModel`) builds the delay-compensating observer in, as for `JointSMC.auto`;
+        `actuator` makes it rate-aware, as there, with one Λ in task space (the smallest of
+        the joints') and, in place of the joint reaching governor, the feedback torque bounded
+        at `τ̇_max,j / (2 k_j)` per joint.
+
+        Raises:
+            ConfigurationError: an unknown override (the message lists the allowed ones).
         """
         if isinstance(regressor, Robot):
             regressor = SlotineLiRegressor(regressor, "base")
         dt = check_dt(control_dt, "control_dt")
         q_ref = overrides.pop("q_ref", None)
-        gains = auto_joint_gains(regressor, dt, q_ref=q_ref, sensor=sensor, actuator=actuator)
-        gains = task_space_gains(gains, regressor.robot, actuator)
-        gains["posture_gain"] = min(5.0, 0.005 / dt)
-        allowed = set(inspect.signature(cls.__init__).parameters) - {"self", "regressor"}
-        unknown = set(overrides) - allowed
-        if unknown:
-            raise ConfigurationError(
-                f"unknown overrides {sorted(unknown)}; allowed: {sorted(allowed)} and q_ref"
-            )
-        gains.update(overrides)
-        return cls(regressor, frame, mode, **gains)
+        estimator = overrides.pop("estimator", _DESIGNED)
+        task = {k: overrides.pop(k) for k in _TASK_FIELDS[:-1] if k in overrides}
+        design = AutoGains.design(regressor, dt, q_ref=q_ref, sensor=sensor, actuator=actuator)
+        gains = design.for_task_space().overridden(
+            overrides, also=("estimator", "q_ref", *_TASK_FIELDS)
+        )
+        return cls.from_auto_gains(
+            regressor, frame, mode, gains, estimator=estimator, task=TaskOptions(**task)
+        )
+
+    @classmethod
+    def from_auto_gains(
+        cls,
+        regressor: Regressor,
+        frame: str,
+        mode: str,
+        gains: AutoGains,
+        *,
+        estimator: Any = _DESIGNED,
+        task: TaskOptions | None = None,
+    ) -> CartesianSMC:
+        """The controller `gains` describe (`AutoGains`, made fit by `for_task_space`).
+
+        Args:
+            regressor: the regressor the gains were designed for.
+            frame: the controlled frame.
+            mode: `"position"` or `"pose"`.
+            gains: the design (joint-space gains are made fit first: `for_task_space`).
+            estimator: in place of the design's observer (None: none); default the design's.
+            task: the task's options; its posture gain is the design's.
+        """
+        fit = gains if gains.posture_gain is not None else gains.for_task_space()
+        options = TaskOptions() if task is None else task
+        return cls(
+            regressor, frame, mode, Lambda=fit.Lambda, gains=fit.law_gains(),
+            estimator=fit.estimator(regressor.robot) if estimator is _DESIGNED else estimator,
+            task=TaskOptions(options.axes, options.singular_threshold, options.max_damping,
+                             options.posture, fit.posture_gain or posture_gain(fit.control_dt)),
+            options=fit.options(), drive=fit.drive(),
+        )  # fmt: skip
 
     @classmethod
     def from_gains(cls, regressor: Regressor | Robot, path: str | Path) -> CartesianSMC:
@@ -220,15 +220,10 @@ class CartesianSMC(SlidingModeController, TaskController):
         """
         if isinstance(regressor, Robot):
             regressor = SlotineLiRegressor(regressor, "base")
-        allowed = set(inspect.signature(cls.__init__).parameters) - {
-            "self", "regressor", "frame", "mode",
-        }  # fmt: skip
         file = read_gains(path)
-        gains = constructor_gains(
-            file, "CartesianSMC", regressor.robot, regressor.n_params, allowed
-        )
+        file.check(cls.__name__, regressor)
         task = file.task or {}
-        return cls(regressor, str(task["frame"]), str(task["mode"]), **gains)
+        return cls.from_auto_gains(regressor, str(task["frame"]), str(task["mode"]), file.gains)
 
     # --- state -----------------------------------------------------------------------------
     @property

@@ -2,12 +2,17 @@
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
+from smc_pin.controllers.estimator import StateEstimator
 from smc_pin.controllers.joint_smc import JointSMC
+from smc_pin.controllers.law_gains import LawOptions, LayerSpec
+from smc_pin.controllers.reaching import ReachingSpec
+from smc_pin.controllers.torque_state import DriveSpec
 from smc_pin.regressor import Regressor
 
 __all__ = ["ClassicSMC"]
@@ -23,10 +28,11 @@ class ClassicSMC(JointSMC):
     Args:
         regressor: Φ of eq. (7).
         Lambda: Λ [1/s].
-        Kd: K_d [N·m·s/rad] (per unit inertia with `inertia_scaled`).
+        Kd: K_d [N·m·s/rad] (per unit inertia with `options.inertia_scaled`).
         eta: the fixed bounds `(m,)` or scalar (units of α_i).
-        **options: `boundary_layer`, `nominal`, `layer_bandwidth`, `inertia_scaled`,
-            `torque_limit`, ... as for `JointSMC`.
+        boundary_layer, nominal, estimator, drive, reaching: as for `JointSMC`.
+        options: as for `JointSMC`; `adaptive` is always False here.
+        **moved: the keywords the records replaced, as for `JointSMC`.
     """
 
     def __init__(
@@ -35,9 +41,21 @@ class ClassicSMC(JointSMC):
         Lambda: npt.ArrayLike,
         Kd: npt.ArrayLike,
         eta: npt.ArrayLike,
-        **options: Any,
+        boundary_layer: npt.ArrayLike | LayerSpec | None = None,
+        nominal: str | npt.ArrayLike | None = None,
+        *,
+        estimator: StateEstimator | None = None,
+        options: LawOptions | None = None,
+        drive: DriveSpec | None = None,
+        reaching: ReachingSpec | None = None,
+        **moved: Any,
     ) -> None:
-        super().__init__(regressor, Lambda, Kd, Gamma=1.0, eta0=eta, adaptive=False, **options)
+        fixed = dataclasses.replace(options or LawOptions(), adaptive=False)
+        moved.pop("adaptive", None)  # fixed bounds: never adaptive
+        super().__init__(
+            regressor, Lambda, Kd, 1.0, eta, boundary_layer, None, nominal,
+            estimator=estimator, options=fixed, drive=drive, reaching=reaching, **moved,
+        )  # fmt: skip
 
     @staticmethod
     def conservative_bounds(

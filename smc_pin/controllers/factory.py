@@ -17,6 +17,7 @@ realistic sensing every law acts on the same estimate.
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import numpy as np
@@ -24,20 +25,16 @@ import numpy.typing as npt
 
 from smc_pin.controllers.adaptive import SlotineLiAdaptive
 from smc_pin.controllers.base import Controller
-from smc_pin.controllers.cartesian_smc import CartesianSMC, task_space_gains
+from smc_pin.controllers.cartesian_smc import CartesianSMC
 from smc_pin.controllers.classic_smc import ClassicSMC
 from smc_pin.controllers.computed_torque import ComputedTorque
 from smc_pin.controllers.estimator import StateEstimator
-from smc_pin.controllers.gains import (
-    TORQUE_BANDWIDTH,
-    SensorSpec,
-    auto_joint_gains,
-    parameter_scales,
-)
+from smc_pin.controllers.gains import TORQUE_BANDWIDTH, AutoGains, SensorSpec, parameter_scales
 from smc_pin.controllers.inertia import ModelInertia
 from smc_pin.controllers.joint_smc import JointSMC
-from smc_pin.controllers.smc_base import ActuatorSpec
+from smc_pin.controllers.reaching import ReachingSpec
 from smc_pin.controllers.task_computed_torque import TaskComputedTorque
+from smc_pin.controllers.torque_state import ActuatorSpec, DriveSpec
 from smc_pin.errors import ConfigurationError
 from smc_pin.regressor import SlotineLiRegressor
 from smc_pin.robot import Robot, payload_past_last_joint
@@ -60,11 +57,12 @@ ARM_CONTROLLERS: dict[str, tuple[str, ...]] = {
 _OMEGA = 20.0  # [rad/s], the computed-torque baselines' bandwidth
 
 
-def _drive(actuator: ActuatorSpec | None, nv: int) -> dict[str, Any]:
-    """The baselines' drive arguments: the actuator, and the torque state's lag if rate-aware."""
-    if actuator is not None and actuator.rate_vector(nv) is not None:
-        return {"actuator": actuator, "torque_bandwidth": TORQUE_BANDWIDTH}
-    return {"actuator": actuator}
+def _drive(actuator: ActuatorSpec | None, nv: int) -> DriveSpec:
+    """The baselines' drive: the URDF's limits, the actuator, the torque state's lag."""
+    rated = actuator is not None and actuator.rate_vector(nv) is not None
+    return DriveSpec(
+        torque_limit="urdf", actuator=actuator, torque_bandwidth=TORQUE_BANDWIDTH if rated else None
+    )
 
 
 def arm_controller(
@@ -81,8 +79,8 @@ def arm_controller(
     """One law of `ARM_CONTROLLERS` on `robot` (its nominal model), gains as stated above.
 
     Every law gets the same drive: with `actuator`, the SMCs' rate-aware `auto` gains (the
-    classic SMC shares them, its observer included), and the torque state of
-    `TorqueRateLimiter` for the computed torques and Slotine–Li (docs/gains.md).
+    classic SMC shares them, its observer included), and the `TorqueState` for the computed
+    torques and Slotine–Li (docs/gains.md).
 
     Args:
         name: a name of `ARM_CONTROLLERS["cartesian" if cartesian else "joint"]`.
@@ -106,48 +104,57 @@ def arm_controller(
         )
     reg = SlotineLiRegressor(robot, "base") if regressor is None else regressor
     q_home = np.asarray(q_ref, dtype=float)
-    dt = float(control_dt)
     frame = robot.end_effector_frame
-    drive = _drive(actuator, robot.nv)
+    if name == "computed torque":
+        return ComputedTorque(robot, _OMEGA**2, 2 * _OMEGA, drive=_drive(actuator, robot.nv))
+    if name == "task computed torque":
+        return TaskComputedTorque(robot, frame, "pose", Kp=_OMEGA**2, Kd=2 * _OMEGA,
+                                  drive=_drive(actuator, robot.nv))  # fmt: skip
+    gains = AutoGains.design(reg, float(control_dt), q_ref=q_home, sensor=sensor, actuator=actuator)
     if name == "SMC bound estimation":
         if cartesian:
-            return CartesianSMC.auto(
-                reg, frame, "pose", dt, q_ref=q_home, sensor=sensor, actuator=actuator
-            )
-        return JointSMC.auto(reg, dt, q_ref=q_home, sensor=sensor, actuator=actuator)
-    if name == "computed torque":
-        return ComputedTorque(robot, _OMEGA**2, 2 * _OMEGA, torque_limit="urdf", **drive)
-    if name == "task computed torque":
-        return TaskComputedTorque(
-            robot, frame, "pose", Kp=_OMEGA**2, Kd=2 * _OMEGA, torque_limit="urdf", **drive
-        )
-    alpha0 = reg.parameters()
-    gains = auto_joint_gains(reg, dt, q_ref=q_home, sensor=sensor, actuator=actuator)
+            return CartesianSMC.from_auto_gains(reg, frame, "pose", gains.for_task_space())
+        return JointSMC.from_auto_gains(reg, gains)
     if name == "classic SMC":
-        worst = reg.parameters(payload_past_last_joint(robot, ARM_CLASSIC_SIZED_KG))
-        eta = 1.5 * np.abs(worst - alpha0)
-        if cartesian:
-            smc = CartesianSMC.auto(
-                reg, frame, "pose", dt, q_ref=q_home, sensor=sensor, actuator=actuator
-            )
-            gains = task_space_gains(gains, robot, actuator)
-            gains.update(eta0=eta, Gamma=1.0, posture_gain=smc.posture_gain)
-            return CartesianSMC(reg, frame, "pose", adaptive=False, **gains)
-        gains.pop("Gamma")
-        gains.pop("eta0")
-        return ClassicSMC(reg, eta=eta, **gains)
-    # Slotine-Li adaptive: K_d = √k M(q_ref) √k stays symmetric with per-joint gains
-    scale = parameter_scales(alpha0)
-    root_k = np.sqrt(np.broadcast_to(np.asarray(gains["Kd"], dtype=float), (robot.nv,)))
+        return _classic(reg, gains, cartesian)
+    return _slotine_li(reg, gains, q_home, actuator)
+
+
+def _classic(reg: SlotineLiRegressor, gains: AutoGains, cartesian: bool) -> Controller:
+    """The SMC's gains, adaptation off, fixed bounds `1.5·abs(α(3 kg) − α₀)`."""
+    robot = reg.robot
+    worst = reg.parameters(payload_past_last_joint(robot, ARM_CLASSIC_SIZED_KG))
+    eta = 1.5 * np.abs(worst - reg.parameters())
+    if cartesian:
+        fixed = dataclasses.replace(
+            gains.for_task_space(), eta0=tuple(eta), Gamma=1.0, adaptive=False
+        )
+        return CartesianSMC.from_auto_gains(reg, robot.end_effector_frame, "pose", fixed)
+    return ClassicSMC(
+        reg, gains.Lambda, gains.Kd, eta, gains.layer(), gains.nominal,
+        estimator=gains.estimator(robot), options=gains.options(), drive=gains.drive(),
+        reaching=gains.reaching(),
+    )  # fmt: skip
+
+
+def _slotine_li(
+    reg: SlotineLiRegressor, gains: AutoGains, q_home: np.ndarray, actuator: ActuatorSpec | None
+) -> SlotineLiAdaptive:
+    """Slotine–Li with the SMC's Λ and K_d, and its reaching velocity bound.
+
+    K_d = √k M(q_ref) √k (symmetric with per-joint gains k), Γ = 0.05·diag(a_i²).
+    """
+    robot = reg.robot
+    scale = parameter_scales(reg.parameters())
+    root_k = np.sqrt(np.broadcast_to(np.asarray(gains.Kd, dtype=float), (robot.nv,)))
     return SlotineLiAdaptive(
         reg,
-        gains["Lambda"],
+        gains.Lambda,
         root_k[:, None] * ModelInertia(robot)(q_home) * root_k[None, :],
         0.05 * scale**2,
         alpha0="urdf",
-        torque_limit="urdf",
-        max_reaching_velocity=gains.get("max_reaching_velocity"),
-        **drive,
+        drive=_drive(actuator, robot.nv),
+        reaching=ReachingSpec(gains.max_reaching_velocity),
     )
 
 
@@ -164,14 +171,13 @@ def arm_estimator(
 
     None when the sensor is exact (or None) or the law has its own estimator (the SMCs, the
     classic SMC); else a fresh copy of the SMC's own delay-compensating observer for the same
-    sensor and drive (`auto_joint_gains(...)["estimator"]`), so that every law acts on the
-    same estimate.
+    sensor and drive (`AutoGains.design(...).estimator`), so that every law acts on the same
+    estimate.
     """
     if sensor is None or getattr(controller, "estimator", None) is not None:
         return None
-    gains = auto_joint_gains(regressor, control_dt, q_ref=q_ref, sensor=sensor, actuator=actuator)
-    estimator: StateEstimator | None = gains.get("estimator")
-    return estimator
+    gains = AutoGains.design(regressor, control_dt, q_ref=q_ref, sensor=sensor, actuator=actuator)
+    return gains.estimator(regressor.robot)
 
 
 def arm_controllers(

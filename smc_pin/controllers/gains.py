@@ -1,8 +1,22 @@
-"""Gains from the model and the control period, for `JointSMC.auto` (see docs/gains.md)."""
+"""The gain design of `JointSMC.auto` and `CartesianSMC.auto`, in one place (docs/gains.md).
+
+`AutoGains.design(regressor, control_dt, q_ref=..., sensor=..., actuator=...)` picks every gain
+from the controller's model, the control period, the sensor and the drive, and returns them as
+one frozen record: the joint design (Λ, K_d per unit inertia, Γ, η̂(0), the boundary layer and
+its bandwidth, the nominal parameters, the torque limit), the drive's (the torque state's rate
+limit and lag, the reaching bound and governor, the disturbance feedforward) and the observer's
+(`ObserverGains`). `.for_task_space()` makes it fit `CartesianSMC`, `.scaled(factors)` applies
+a tuning trial's factors; `JointSMC.from_auto_gains` / `CartesianSMC.from_auto_gains` build the
+controller it describes, and `smc_pin.controllers.gains_file` writes and reads exactly it.
+"""
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import warnings
+from collections.abc import Mapping
+from dataclasses import dataclass
 from typing import Any, NamedTuple, Protocol
 
 import numpy as np
@@ -10,17 +24,28 @@ import numpy.typing as npt
 import pinocchio as pin
 
 from smc_pin._validation import as_vector
-from smc_pin.controllers.smc_base import ActuatorSpec, resolve_actuator
+from smc_pin.controllers.law_gains import (
+    LawGains,
+    LawOptions,
+    LayerSpec,
+    RobustGains,
+    frozen_values,
+)
+from smc_pin.controllers.reaching import ReachingSpec
 from smc_pin.controllers.state_observer import StateObserver, observer_gains
+from smc_pin.controllers.torque_state import ActuatorSpec, DriveSpec, resolve_actuator
 from smc_pin.errors import ConfigurationError
 from smc_pin.regressor import Regressor, SlotineLiRegressor
 from smc_pin.robot import Robot
 
 __all__ = [
+    "EXTRA_FRICTION_SHARE",
     "NOISE_SHARE",
     "REACHING_BANDWIDTH",
     "REACHING_VELOCITY",
     "TORQUE_BANDWIDTH",
+    "AutoGains",
+    "ObserverGains",
     "RateAwareDesign",
     "SensorSpec",
     "auto_estimator",
@@ -29,6 +54,7 @@ __all__ = [
     "observer_bandwidth",
     "observer_noise_gains",
     "parameter_scales",
+    "posture_gain",
     "rate_aware_design",
     "regressor_column_scales",
 ]
@@ -45,6 +71,9 @@ bandwidth [rad/s] (and by at most `τ̇_max T` per period)."""
 
 REACHING_BANDWIDTH = 4.0
 """ω [rad/s] of the rate-aware `auto`'s `ReachingGovernor` (lowered for large errors)."""
+
+NOISE_PERIODS = 4000
+"""The length of the observer's impulse response its noise gains sum over [periods]."""
 
 
 class SensorSpec(Protocol):
@@ -76,6 +105,83 @@ def observer_bandwidth(control_dt: float) -> float:
     return min(450.0, 0.45 / float(control_dt))
 
 
+def posture_gain(control_dt: float) -> float:
+    """`CartesianSMC.auto`'s null-space gain `min(5, 0.005 / T)` [1/s]."""
+    return min(5.0, 0.005 / float(control_dt))
+
+
+def _is_exact(sensor: SensorSpec) -> bool:
+    """Whether `sensor` delivers the true state at once (no observer needed).
+
+    Raises:
+        ConfigurationError: `sensor` lacks the `SensorModel` fields.
+    """
+    try:
+        return (
+            sensor.position_resolution is None
+            and sensor.velocity == "measured"
+            and sensor.velocity_cutoff_hz is None
+            and sensor.noise is None
+            and int(sensor.delay_periods) == 0
+        )
+    except (AttributeError, TypeError, ValueError):
+        raise ConfigurationError(
+            "sensor must be a smc_pin.sensing.SensorModel (position_resolution, velocity, "
+            f"velocity_cutoff_hz, noise, delay_periods), got {sensor!r}"
+        ) from None
+
+
+@dataclass(frozen=True)
+class ObserverGains:
+    """The `StateObserver` a design builds in front of the law.
+
+    Attributes:
+        bandwidth: ω_o [rad/s], one for every joint or one per joint `(nv,)`.
+        delay_periods: the periods it predicts over (the sensor's torque delay).
+
+    Raises:
+        ConfigurationError: a bandwidth that is not > 0 or a negative delay.
+    """
+
+    bandwidth: float | tuple[float, ...]
+    delay_periods: int = 0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(
+            self, "bandwidth", frozen_values(self.bandwidth, "observer bandwidth", least=0.0)
+        )
+        d = self.delay_periods
+        if isinstance(d, bool) or int(d) != d or d < 0:
+            raise ConfigurationError(f"delay_periods must be an integer >= 0, got {d!r}")
+        object.__setattr__(self, "delay_periods", int(d))
+
+    @classmethod
+    def for_sensor(cls, sensor: SensorSpec | None, control_dt: float) -> ObserverGains | None:
+        """`auto`'s observer for `sensor`.
+
+        None when the sensor is exact (or None), else ω_o of `observer_bandwidth(T)`
+        predicting `sensor.delay_periods` ahead.
+        """
+        if sensor is None or _is_exact(sensor):
+            return None
+        return cls(observer_bandwidth(control_dt), int(sensor.delay_periods))
+
+    def build(self, robot: Robot, control_dt: float) -> StateObserver:
+        """The observer on `robot` at the period `control_dt` [s]."""
+        band = self.bandwidth
+        return StateObserver(
+            robot, control_dt, band if isinstance(band, float) else np.asarray(band),
+            self.delay_periods,
+        )  # fmt: skip
+
+    def scaled(self, factor: float) -> ObserverGains:
+        """The bandwidth(s) times `factor`."""
+        if factor == 1.0:
+            return self
+        band = np.asarray(self.bandwidth, dtype=float) * float(factor)
+        return ObserverGains(band, self.delay_periods)  # type: ignore[arg-type]
+
+
 def auto_estimator(
     robot: Robot, control_dt: float, sensor: SensorSpec | None
 ) -> StateObserver | None:
@@ -89,25 +195,42 @@ def auto_estimator(
     Raises:
         ConfigurationError: `sensor` lacks the `SensorModel` fields.
     """
-    if sensor is None:
-        return None
-    try:
-        delay = int(sensor.delay_periods)
-        exact = (
-            sensor.position_resolution is None
-            and sensor.velocity == "measured"
-            and sensor.velocity_cutoff_hz is None
-            and sensor.noise is None
-            and delay == 0
-        )
-    except (AttributeError, TypeError, ValueError):
-        raise ConfigurationError(
-            "sensor must be a smc_pin.sensing.SensorModel (position_resolution, velocity, "
-            f"velocity_cutoff_hz, noise, delay_periods), got {sensor!r}"
-        ) from None
-    if exact:
-        return None
-    return StateObserver(robot, control_dt, observer_bandwidth(control_dt), delay)
+    gains = ObserverGains.for_sensor(sensor, control_dt)
+    return None if gains is None else gains.build(robot, control_dt)
+
+
+# --- the observer's noise and the rate budget ------------------------------------------------
+_A = np.array([[1.0, 1.0, 0.5], [0.0, 1.0, 1.0], [0.0, 0.0, 1.0]])
+
+
+def _gram_sum(F: np.ndarray, Y: np.ndarray, n: int) -> np.ndarray:
+    """`Σ_{j=0}^{n−1} F^j Y F^jᵀ` for stacks `F, Y (k, 3, 3)`, by doubling (log₂ n products)."""
+    block, power = Y.copy(), F.copy()  # the sum of 2^i terms, and F^(2^i)
+    total = np.zeros_like(Y)
+    offset = np.broadcast_to(np.eye(3), F.shape).copy()  # F^r, r the terms in `total`
+    while n:
+        if n & 1:
+            total += offset @ block @ np.swapaxes(offset, 1, 2)
+            offset = offset @ power
+        n >>= 1
+        if n:
+            block = block + power @ block @ np.swapaxes(power, 1, 2)
+            power = power @ power
+    return total
+
+
+def _noise_gains(bandwidth: np.ndarray, control_dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """`observer_noise_gains` for every bandwidth of `bandwidth (k,)` at once: `(g_v, g_w)`."""
+    T = float(control_dt)
+    gains = np.stack([observer_gains(float(w), T) for w in np.atleast_1d(bandwidth)])
+    # the scaled estimate (q̂, T v̂, T² ŵ) after a unit noise sample is x₀ = l; then
+    # x_{k+1} = F x_k, F = (I − l e₁ᵀ) A; its changes are x₀ and F^(k−1) (F − I) x₀
+    F = _A[None, :, :] - gains[:, :, None] * _A[None, 0:1, :]
+    y = np.einsum("kij,kj->ki", F, gains) - gains
+    later = _gram_sum(F, y[:, :, None] * y[:, None, :], NOISE_PERIODS - 1)
+    acc_v = gains[:, 1] ** 2 + later[:, 1, 1]
+    acc_w = gains[:, 2] ** 2 + later[:, 2, 2]
+    return np.sqrt(acc_v) / T, np.sqrt(acc_w) / (T * T)
 
 
 def observer_noise_gains(bandwidth: float, control_dt: float) -> tuple[float, float]:
@@ -116,27 +239,15 @@ def observer_noise_gains(bandwidth: float, control_dt: float) -> tuple[float, fl
     For white position noise of standard deviation σ [rad] on the measurement, the standard
     deviation of the change of `v̂` over a period is `g_v σ` [rad/s] and that of `ŵ` is `g_w σ`
     [rad/s²]; returns `(g_v, g_w)`. From the impulse response of the observer's linear error
-    dynamics (`observer_gains`), 4000 periods long (the poles are inside `exp(−0.005)`).
+    dynamics (`observer_gains`), `NOISE_PERIODS` long, summed in closed form (the Gram sum of
+    its transition matrix, by doubling).
 
     Args:
         bandwidth: ω_o > 0 [rad/s].
         control_dt: T > 0 [s].
     """
-    T = float(control_dt)
-    l1, l2, l3 = observer_gains(bandwidth, T)
-    A = np.array([[1.0, 1.0, 0.5], [0.0, 1.0, 1.0], [0.0, 0.0, 1.0]])
-    gain = np.array([l1, l2, l3])
-    x = gain.copy()  # the scaled estimate (q̂, T v̂, T² ŵ) after a unit noise sample
-    prev = np.zeros(3)
-    acc_v = acc_w = 0.0
-    for _ in range(4000):
-        dv, dw = x[1] - prev[1], x[2] - prev[2]
-        acc_v += dv * dv
-        acc_w += dw * dw
-        prev = x
-        pred = A @ x
-        x = pred - gain * pred[0]
-    return math.sqrt(acc_v) / T, math.sqrt(acc_w) / (T * T)
+    g_v, g_w = _noise_gains(np.array([float(bandwidth)]), control_dt)
+    return float(g_v[0]), float(g_w[0])
 
 
 class RateAwareDesign(NamedTuple):
@@ -171,10 +282,12 @@ def rate_aware_design(
     The encoder's quantization (step r, noise `r/√12`) reaches the torque through the
     observer's `v̂` (times `K_d`) and its disturbance estimate `ŵ` (the feedforward `M ŵ`):
     per joint j, the torque changes over a period by about
-    `M_jj (r/√12) (k_j g_v(ω_j) + g_w(ω_j))` (`observer_noise_gains`). The largest `ω_j`
-    (capped at `observer_bandwidth(T)`), with `k_j = min(ω_j, 0.5 / T)`, for which that stays
-    below `noise_share · τ̇_max,j T` is chosen; `Λ_j = 0.3 k_j` (at most `0.1 / T`). Light
-    distal joints get the full bandwidth, heavy proximal ones what their rate budget allows.
+    `M_jj (r/√12) (k_j g_v(ω_j) + g_w(ω_j))` (`observer_noise_gains`). The largest `ω_j` of a
+    grid from 20 rad/s to `observer_bandwidth(T)`, with `k_j = min(ω_j, 0.5 / T)`, for which that
+    stays within `noise_share · τ̇_max,j T` is chosen; `Λ_j = 0.3 k_j` (at most `0.1 / T`).
+    Light distal joints get the full bandwidth, heavy proximal ones what their rate budget
+    allows. The grid's noise gains are computed together (`_noise_gains`), the choice per
+    joint as one comparison of arrays.
 
     Args:
         inertia_diagonal: `M_jj` of the controller's model at the reference pose `(nv,)`
@@ -183,6 +296,10 @@ def rate_aware_design(
         rate_limit: τ̇_max `(nv,)` [N·m/s].
         position_resolution: the encoder step r [rad], or None (exact positions: the cap).
         noise_share: the budget's share the noise may take (std per period).
+
+    Raises:
+        ConfigurationError: a joint for which even the grid's lowest bandwidth passes more
+            noise than its share of the budget (the message names the joint and the figures).
     """
     T = float(control_dt)
     m_diag = np.asarray(inertia_diagonal, dtype=float)
@@ -190,23 +307,27 @@ def rate_aware_design(
     sigma = 0.0 if position_resolution is None else float(position_resolution) / math.sqrt(12.0)
     top = observer_bandwidth(T)
     grid = np.unique(np.concatenate([np.geomspace(20.0, top, 40), [top]]))
-    table = [(w, *observer_noise_gains(w, T)) for w in grid]
-    nv = m_diag.shape[0]
-    k, band, noise = np.empty(nv), np.empty(nv), np.empty(nv)
-    for j in range(nv):
-        chosen = table[0]
-        for entry in table:
-            w, gv, gw = entry
-            kj = min(w, 0.5 / T)
-            if m_diag[j] * sigma * (kj * gv + gw) <= noise_share * budget[j]:
-                chosen = entry
-        w, gv, gw = chosen
-        band[j], k[j] = w, min(w, 0.5 / T)
-        noise[j] = m_diag[j] * sigma * (k[j] * gv + gw)
+    g_v, g_w = _noise_gains(grid, T)
+    k_grid = np.minimum(grid, 0.5 / T)
+    noise = m_diag[:, None] * sigma * (k_grid[None, :] * g_v[None, :] + g_w[None, :])
+    fits = noise <= noise_share * budget[:, None]  # (nv, grid)
+    if not np.all(np.any(fits, axis=1)):
+        j = int(np.flatnonzero(~np.any(fits, axis=1))[0])
+        raise ConfigurationError(
+            f"no rate-aware design fits joint {j}: at the lowest observer bandwidth "
+            f"({grid[0]:.4g} rad/s) its encoder noise moves the torque by {noise[j, 0]:.3g} N·m "
+            f"a period, above {noise_share:g} of its rate budget τ̇_max T = {budget[j]:.3g} N·m "
+            f"(M_jj = {m_diag[j]:.3g} kg·m², encoder step {position_resolution!r} rad); a finer "
+            "encoder, a faster drive, a shorter period or a larger noise_share would"
+        )
+    last = fits.shape[1] - 1 - np.argmax(fits[:, ::-1], axis=1)  # the largest ω that fits
+    band, k = grid[last], k_grid[last]
+    chosen = noise[np.arange(len(last)), last]
     lam = np.minimum(0.3 * k, 0.1 / T)
-    return RateAwareDesign(k, lam, band, noise, budget)
+    return RateAwareDesign(k, lam, band, chosen, budget)
 
 
+# --- the scales of Γ and η̂(0) ---------------------------------------------------------------
 def regressor_column_scales(
     regressor: Regressor,
     q_ref: npt.ArrayLike | None = None,
@@ -296,6 +417,318 @@ def _rigid_torque_rms(regressor: Regressor, q0: np.ndarray, n_samples: int = 32)
     return np.sqrt(acc / n_samples)
 
 
+# --- the design ----------------------------------------------------------------------------
+_Vector = float | tuple[float, ...]
+_FACTORS = (
+    "Lambda",
+    "Kd_scale",
+    "boundary_layer",
+    "layer_bandwidth",
+    "Gamma_scale",
+    "eta0_scale",
+    "observer_bandwidth",
+    "torque_bandwidth",
+    "max_reaching_velocity",
+    "posture_gain",
+)
+
+
+def _scale(value: Any, factor: float) -> Any:
+    """`value` (a float, a tuple or None) times `factor`, frozen again; None stays None."""
+    if value is None:
+        return None
+    return frozen_values(np.asarray(value, dtype=float) * float(factor), "gain")
+
+
+@dataclass(frozen=True)
+class AutoGains:
+    """Every gain of `JointSMC.auto` / `CartesianSMC.auto`: the design of docs/gains.md.
+
+    Built by `AutoGains.design`; any field may be replaced (`dataclasses.replace`, or the
+    overrides of `auto`). `JointSMC.from_auto_gains` / `CartesianSMC.from_auto_gains` build the
+    controller it describes; `smc_pin.controllers.gains_file` writes and reads it exactly.
+
+    Attributes:
+        control_dt: the control period T the gains are for [s].
+        Lambda: Λ [1/s], one (the same on every joint, or the task space's) or per joint.
+        Kd: K_d per unit inertia [1/s] with `inertia_scaled` (`K_d = L diag(k) Lᵀ`), one or per
+            joint; [N·m·s/rad] without.
+        Gamma: adaptation rates Γ_i > 0 `(m,)`.
+        eta0: initial bound estimates η̂_i(0) ≥ 0 `(m,)`.
+        boundary_layer: φ [rad/s].
+        layer_bandwidth: the largest bandwidth [1/s] the switching term may add in the layer.
+        nominal: α₀ `(m,)` (from the URDF), or None.
+        torque_limit: τ_max `(nv,)` [N·m] (the URDF's, the drive's where smaller), or None.
+        torque_rate_limit: τ̇_max `(nv,)` [N·m/s] of the drive: the torque a rate-aware
+            `TorqueState` (per robot period T = `control_dt`), or None.
+        torque_bandwidth: ω_τ [rad/s] of that state's lag, or None.
+        inertia_scaled: whether `Kd` is per unit inertia.
+        robust: `RobustGains` of the robust law, or None.
+        observer: the `StateObserver` in front of the law (`ObserverGains`), or None.
+        disturbance_feedforward: add `− M(q) ŵ`, the observer's disturbance estimate.
+        max_reaching_velocity: v̄ [rad/s] of a bounded reaching, or None.
+        reaching_bandwidth: ω [rad/s] of the `ReachingGovernor`, or None.
+        feedback_limit: the largest feedback torque per joint `(nv,)` [N·m], or None.
+        posture_gain: k_n [1/s] of a task-space law's null space (None: joint space).
+        adaptive, eta_max, leakage: as `LawOptions` (`auto` leaves them at the paper's).
+
+    Raises:
+        ConfigurationError: a value out of range (as the records it fills check them).
+    """
+
+    control_dt: float
+    Lambda: _Vector
+    Kd: _Vector
+    Gamma: _Vector
+    eta0: _Vector
+    boundary_layer: _Vector
+    layer_bandwidth: float | None = None
+    nominal: tuple[float, ...] | None = None
+    torque_limit: _Vector | None = None
+    torque_rate_limit: _Vector | None = None
+    torque_bandwidth: float | None = None
+    inertia_scaled: bool = True
+    robust: RobustGains | None = None
+    observer: ObserverGains | None = None
+    disturbance_feedforward: bool = False
+    max_reaching_velocity: _Vector | None = None
+    reaching_bandwidth: float | None = None
+    feedback_limit: _Vector | None = None
+    posture_gain: float | None = None
+    adaptive: bool = True
+    eta_max: _Vector | None = None
+    leakage: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("Lambda", "Kd", "boundary_layer", "torque_limit", "torque_rate_limit",
+                     "max_reaching_velocity", "feedback_limit", "eta_max"):  # fmt: skip
+            value = getattr(self, name)
+            if value is not None:
+                object.__setattr__(self, name, frozen_values(value, name, least=0.0))
+        object.__setattr__(self, "Gamma", frozen_values(self.Gamma, "Gamma", least=0.0))
+        object.__setattr__(self, "eta0", frozen_values(self.eta0, "eta0", least=0.0, strict=False))
+        if self.nominal is not None:
+            object.__setattr__(self, "nominal", frozen_values(self.nominal, "nominal parameters"))
+        for name in ("control_dt", "layer_bandwidth", "torque_bandwidth", "reaching_bandwidth",
+                     "posture_gain"):  # fmt: skip
+            value = getattr(self, name)
+            if value is not None and not (math.isfinite(value) and value > 0):
+                raise ConfigurationError(f"{name} must be finite and > 0, got {value!r}")
+            if value is not None:
+                object.__setattr__(self, name, float(value))
+        object.__setattr__(self, "robust", RobustGains.of(self.robust))
+        if self.observer is not None and not isinstance(self.observer, ObserverGains):
+            raise ConfigurationError(f"observer must be ObserverGains, got {self.observer!r}")
+        if self.torque_bandwidth is not None and self.torque_rate_limit is None:
+            raise ConfigurationError("torque_bandwidth needs a torque_rate_limit")
+        self.options()  # the records check the rest (the leakage, the reaching bound, ...)
+        self.reaching()
+
+    # --- the design --------------------------------------------------------------------------
+    @classmethod
+    def design(
+        cls,
+        regressor: Regressor,
+        control_dt: float,
+        *,
+        q_ref: npt.ArrayLike | None = None,
+        sensor: SensorSpec | None = None,
+        actuator: ActuatorSpec | None = None,
+    ) -> AutoGains:
+        """Every gain from the model, the control period `T` [s], the sensor and the drive.
+
+        The reasoning is in docs/gains.md. In short, with the rates capped at their 1 kHz
+        values:
+
+        - `Λ = λ I`, `λ = min(100, 0.1 / T)` [1/s];
+        - `K_d = k M(q)` (inertia-scaled, the model's inertia at the current configuration),
+          `k = min(500, 0.5 / T)` [1/s]: the same bandwidth on every joint, whatever its inertia;
+        - boundary layer `φ = 0.02` [rad/s] on every joint, widened online so that the
+          switching term adds at most `min(400, 0.4 / T)` [1/s] of bandwidth;
+        - nominal parameters from the controller's URDF; η̂ bounds `abs(α − α₀)`;
+        - `η̂(0)_i = 0.02 a_i` and `Γ_i = a_i / (c_i φ)`, `a_i = max(abs(α₀_i), 1e-3 max abs(α₀))`
+          the parameter's scale (the extras of a `SlotineLiRegressor`: `extra_parameter_scales`)
+          and `c_i` the RMS of column i of Φ near `q_ref`;
+        - torque limits from the URDF's effort limits when every joint has one, the drive's
+          where smaller;
+        - with a `sensor` that is not exact, the `StateObserver` of `auto_estimator` (the gains
+          above stay: the observer gives the law the state they were chosen for).
+
+        With an `actuator` that limits the torque rate (`ActuatorModel.franka()`), the law is
+        made rate-aware (docs/gains.md, "Rate-aware gains"): the torque is a state that moves
+        by at most `τ̇_max T` per period from the torque held; per joint, the observer
+        bandwidth and `K_d` are those of `rate_aware_design`, with `Λ_j = 0.3 k_j` and the
+        layer bandwidth at the smallest `k_j`; the observer is always built (exact sensing
+        included: it supplies the disturbance estimate) and its disturbance estimate fed
+        forward (`− M(q) ŵ`); the reaching velocity is bounded at `REACHING_VELOCITY` and the
+        error found at the first step closed by a `ReachingGovernor` (`REACHING_BANDWIDTH`).
+
+        Raises:
+            ConfigurationError: a sensor or actuator of the wrong kind, or no rate-aware
+                design that fits the drive (`rate_aware_design`).
+        """
+        dt = float(control_dt)
+        robot = regressor.robot
+        alpha0 = regressor.parameters()
+        scale = extra_parameter_scales(regressor, parameter_scales(alpha0), q_ref)
+        cols = np.maximum(regressor_column_scales(regressor, q_ref), 1e-9)
+        phi = 0.02
+        effort = robot.effort_limit
+        has_limits = bool(np.all(effort > 0) and np.all(np.isfinite(effort)))
+        limit, rate = resolve_actuator(robot, effort if has_limits else None, actuator)
+        plain = cls(
+            control_dt=dt,
+            Lambda=min(100.0, 0.1 / dt),
+            Kd=min(500.0, 0.5 / dt),
+            Gamma=tuple(scale / (cols * phi)),
+            eta0=tuple(0.02 * scale),
+            boundary_layer=phi,
+            layer_bandwidth=min(400.0, 0.4 / dt),
+            nominal=tuple(alpha0),
+            torque_limit=None if limit is None else tuple(limit),
+            observer=ObserverGains.for_sensor(sensor, dt),
+        )
+        if rate is None:  # an effort limit at most: the law clips, the gains stay
+            return plain
+        q0 = robot.neutral() if q_ref is None else as_vector(q_ref, robot.nq, "q_ref")
+        inertia = np.asarray(pin.crba(robot.model, robot.model.createData(), q0))
+        resolution = None if sensor is None else sensor.position_resolution
+        delay = 0 if sensor is None else int(sensor.delay_periods)
+        rated = rate_aware_design(np.diag(inertia), dt, rate, resolution)
+        return dataclasses.replace(
+            plain,
+            Lambda=tuple(rated.Lambda),
+            Kd=tuple(rated.k),
+            layer_bandwidth=float(np.min(rated.k)),
+            observer=ObserverGains(tuple(rated.bandwidth), delay),
+            torque_rate_limit=tuple(rate),
+            torque_bandwidth=TORQUE_BANDWIDTH,
+            disturbance_feedforward=True,
+            max_reaching_velocity=REACHING_VELOCITY,
+            reaching_bandwidth=REACHING_BANDWIDTH,
+        )
+
+    @property
+    def rate_aware(self) -> bool:
+        """Whether the torque is a rate-limited state (the design for a drive's rate limit)."""
+        return self.torque_rate_limit is not None
+
+    def for_task_space(self) -> AutoGains:
+        """The gains made fit for `CartesianSMC` (docs/gains.md).
+
+        The joint reaching governor and velocity bound are dropped; rate-aware gains (a Λ per
+        joint) get one Λ in task space, the smallest, and, in place of the governor, the
+        feedback torque bounded at `τ̇_max,j / (2 k_j)` per joint (what the torque state can
+        follow); the null-space gain is `posture_gain(T)` unless set.
+        """
+        out = dataclasses.replace(
+            self,
+            max_reaching_velocity=None,
+            reaching_bandwidth=None,
+            posture_gain=(
+                posture_gain(self.control_dt) if self.posture_gain is None else self.posture_gain
+            ),
+        )
+        if np.ndim(self.Lambda) > 0:
+            out = dataclasses.replace(out, Lambda=float(np.min(self.Lambda)))
+            if self.torque_rate_limit is not None:
+                rate = np.broadcast_to(np.asarray(self.torque_rate_limit), np.shape(self.Kd))
+                feedback = rate / (2.0 * np.asarray(self.Kd, dtype=float))
+                out = dataclasses.replace(out, feedback_limit=tuple(feedback))
+        return out
+
+    def scaled(self, factors: Mapping[str, float]) -> AutoGains:
+        """The gains with a tuning trial's factors applied (missing factors are 1).
+
+        `Lambda`, `Kd_scale`, `boundary_layer`, `layer_bandwidth`, `Gamma_scale`,
+        `eta0_scale`, `observer_bandwidth` (the observer's bandwidth), `torque_bandwidth`,
+        `max_reaching_velocity` and `posture_gain` (where set) multiply their gain; all 1 is
+        the design itself.
+
+        Raises:
+            ConfigurationError: an unknown factor (the message lists them).
+        """
+        unknown = set(factors) - set(_FACTORS)
+        if unknown:
+            raise ConfigurationError(
+                f"unknown factors {sorted(unknown)}; known: {', '.join(_FACTORS)}"
+            )
+        f = {k: float(v) for k, v in factors.items()}
+        observer = self.observer
+        if observer is not None:
+            observer = observer.scaled(f.get("observer_bandwidth", 1.0))
+        return dataclasses.replace(
+            self,
+            Lambda=_scale(self.Lambda, f.get("Lambda", 1.0)),
+            Kd=_scale(self.Kd, f.get("Kd_scale", 1.0)),
+            boundary_layer=_scale(self.boundary_layer, f.get("boundary_layer", 1.0)),
+            layer_bandwidth=_scale(self.layer_bandwidth, f.get("layer_bandwidth", 1.0)),
+            Gamma=_scale(self.Gamma, f.get("Gamma_scale", 1.0)),
+            eta0=_scale(self.eta0, f.get("eta0_scale", 1.0)),
+            observer=observer,
+            torque_bandwidth=_scale(self.torque_bandwidth, f.get("torque_bandwidth", 1.0)),
+            max_reaching_velocity=_scale(
+                self.max_reaching_velocity, f.get("max_reaching_velocity", 1.0)
+            ),
+            posture_gain=_scale(self.posture_gain, f.get("posture_gain", 1.0)),
+        )
+
+    def overridden(self, overrides: Mapping[str, Any], also: tuple[str, ...] = ()) -> AutoGains:
+        """The gains with `overrides` (fields by name) replaced: `auto`'s overrides.
+
+        Args:
+            overrides: field names and their values.
+            also: other names the caller accepts beside the fields (for the message).
+
+        Raises:
+            ConfigurationError: a name that is not a field (the message lists the allowed).
+        """
+        names = {f.name for f in dataclasses.fields(self)}
+        unknown = set(overrides) - names
+        if unknown:
+            raise ConfigurationError(
+                f"unknown overrides {sorted(unknown)}; allowed: {sorted(names | set(also))}"
+            )
+        return dataclasses.replace(self, **overrides) if overrides else self
+
+    # --- the records the controllers take ----------------------------------------------------
+    def layer(self) -> LayerSpec:
+        """The boundary layer and its bandwidth."""
+        return LayerSpec(self.boundary_layer, self.layer_bandwidth)
+
+    def law_gains(self) -> LawGains:
+        """K_d, Γ, η̂(0), the layer, the robust gains, α₀ (`LawGains`)."""
+        return LawGains(self.Kd, self.Gamma, self.eta0, self.layer(), self.robust, self.nominal)
+
+    def options(self) -> LawOptions:
+        """What the law does beyond the paper (`LawOptions`)."""
+        return LawOptions(
+            inertia_scaled=self.inertia_scaled,
+            adaptive=self.adaptive,
+            eta_max=self.eta_max,
+            leakage=self.leakage,
+            feedback_limit=self.feedback_limit,
+            disturbance_feedforward=self.disturbance_feedforward,
+        )
+
+    def drive(self) -> DriveSpec:
+        """The torque limit and the rate-limited torque state (`DriveSpec`, per T)."""
+        return DriveSpec(
+            torque_limit=self.torque_limit,
+            torque_rate_limit=self.torque_rate_limit,
+            torque_bandwidth=self.torque_bandwidth,
+            period=self.control_dt if self.rate_aware else None,
+        )
+
+    def reaching(self) -> ReachingSpec:
+        """The reaching bound and governor (`ReachingSpec`)."""
+        return ReachingSpec(self.max_reaching_velocity, self.reaching_bandwidth)
+
+    def estimator(self, robot: Robot) -> StateObserver | None:
+        """A new `StateObserver` of `observer` on `robot` (None without one)."""
+        return None if self.observer is None else self.observer.build(robot, self.control_dt)
+
+
 def auto_joint_gains(
     regressor: Regressor,
     control_dt: float,
@@ -304,73 +737,24 @@ def auto_joint_gains(
     sensor: SensorSpec | None = None,
     actuator: ActuatorSpec | None = None,
 ) -> dict[str, Any]:
-    """Every gain of `JointSMC` from the model and the control period `dt` [s].
+    """Deprecated: `AutoGains.design(...)` (the same gains, as one frozen record).
 
-    The reasoning is in docs/gains.md. In short, with the rates capped at their 1 kHz values:
-
-    - `Λ = λ I`, `λ = min(100, 0.1 / dt)` [1/s];
-    - `K_d = k M(q)` (inertia-scaled, the model's inertia at the current configuration),
-      `k = min(500, 0.5 / dt)` [1/s]: the same bandwidth on every joint, whatever its inertia;
-    - boundary layer `φ = 0.02` [rad/s] on every joint, widened online so that the switching
-      term adds at most `min(400, 0.4 / dt)` [1/s] of bandwidth (`layer_bandwidth`);
-    - nominal parameters from the controller's URDF; η̂ bounds `abs(α − α₀)`;
-    - `η̂(0)_i = 0.02 a_i` and `Γ_i = a_i / (c_i φ)`, `a_i = max(abs(α₀_i), 1e-3 max abs(α₀))`
-      the parameter's scale (the extras of a `SlotineLiRegressor`: `extra_parameter_scales`)
-      and `c_i` the RMS of column i of Φ near `q_ref`;
-    - torque limits from the URDF's effort limits when every joint has one;
-    - with a `sensor` that is not exact, the `StateObserver` of `auto_estimator` as the
-      controller's `estimator` (the gains above stay: the observer gives the law the state
-      they were chosen for).
-
-    With an `actuator` that limits the torque rate (`ActuatorModel.franka()`), the law is made
-    rate-aware (docs/gains.md, "Rate-aware gains"): the torque is a state that moves by at most
-    `τ̇_max T` per period from the torque held; per joint, the observer bandwidth and `K_d`
-    are those of `rate_aware_design` (the encoder noise kept to a tenth of the rate budget),
-    with `Λ_j = 0.3 k_j` and the layer bandwidth at the smallest `k_j`; the observer is always
-    built (exact sensing included: it supplies the disturbance estimate) and its disturbance
-    estimate fed forward (`− M(q) ŵ`); the reaching velocity is bounded at
-    `REACHING_VELOCITY`; the effort limit is the smaller of the URDF's and the drive's.
+    Returns the design's values by the names of the constructors' keyword arguments of
+    before (the estimator built), as it did.
     """
-    dt = float(control_dt)
-    robot = regressor.robot
-    alpha0 = regressor.parameters()
-    scale = extra_parameter_scales(regressor, parameter_scales(alpha0), q_ref)
-    cols = np.maximum(regressor_column_scales(regressor, q_ref), 1e-9)
-    phi = 0.02
-    effort = robot.effort_limit
-    has_limits = bool(np.all(effort > 0) and np.all(np.isfinite(effort)))
-    gains: dict[str, Any] = {
-        "Lambda": min(100.0, 0.1 / dt),
-        "Kd": min(500.0, 0.5 / dt),
-        "inertia_scaled": True,
-        "Gamma": scale / (cols * phi),
-        "eta0": 0.02 * scale,
-        "boundary_layer": phi,
-        "layer_bandwidth": min(400.0, 0.4 / dt),
-        "robust": None,
-        "nominal": alpha0,
-        "torque_limit": effort if has_limits else None,
-        "estimator": auto_estimator(robot, dt, sensor),
-    }
-    if actuator is None:
-        return gains
-    rate = resolve_actuator(robot, gains["torque_limit"], actuator)[1]
-    gains["actuator"] = actuator
-    if rate is None:  # an effort limit only: the law clips, the gains stay
-        return gains
-    q0 = robot.neutral() if q_ref is None else as_vector(q_ref, robot.nq, "q_ref")
-    inertia = np.asarray(pin.crba(robot.model, robot.model.createData(), q0))
-    resolution = None if sensor is None else sensor.position_resolution
-    delay = 0 if sensor is None else int(sensor.delay_periods)
-    design = rate_aware_design(np.diag(inertia), dt, rate, resolution)
-    gains.update(
-        Lambda=design.Lambda,
-        Kd=design.k,
-        layer_bandwidth=float(np.min(design.k)),
-        estimator=StateObserver(robot, dt, design.bandwidth, delay),
-        disturbance_feedforward=True,
-        max_reaching_velocity=REACHING_VELOCITY,
-        reaching_bandwidth=REACHING_BANDWIDTH,
-        torque_bandwidth=TORQUE_BANDWIDTH,
+    warnings.warn(
+        "auto_joint_gains is deprecated: use AutoGains.design (smc_pin.controllers.gains)",
+        DeprecationWarning,
+        stacklevel=2,
     )
-    return gains
+    gains = AutoGains.design(regressor, control_dt, q_ref=q_ref, sensor=sensor, actuator=actuator)
+    out: dict[str, Any] = {
+        f.name: getattr(gains, f.name)
+        for f in dataclasses.fields(gains)
+        if f.name not in ("control_dt", "observer", "torque_rate_limit", "posture_gain")
+    }
+    out = {k: np.asarray(v) if isinstance(v, tuple) else v for k, v in out.items()}
+    out["estimator"] = gains.estimator(regressor.robot)
+    if actuator is not None:
+        out["actuator"] = actuator
+    return out

@@ -1,8 +1,10 @@
-"""Gains files: a controller's gains written as TOML and read back exactly.
+"""Gains files: an `AutoGains` written as TOML and read back exactly.
 
 `smc-pin tune` writes its best gains this way; `JointSMC.from_gains(regressor, path)` and
-`CartesianSMC.from_gains(...)` build the controller again. Floats are written with `repr`, which
-reads back to the same double, so a file round-trips its gains bit for bit. The layout:
+`CartesianSMC.from_gains(...)` build the controller again, the one the gains describe
+(`from_auto_gains`): a tuned study's file rebuilds the tuned controller, its drive's terms and
+observer included. Floats are written with `repr`, which reads back to the same double, so a
+file round-trips its gains bit for bit. The layout:
 
 ```toml
 [controller]
@@ -10,13 +12,16 @@ kind = "JointSMC"          # or "CartesianSMC" (then frame and mode)
 n_params = 43              # the regressor's columns the vectors below belong to
 control_dt = 0.001
 
-[gains]                    # constructor arguments (floats, booleans, vectors)
+[gains]                    # the fields of AutoGains (floats, booleans, vectors)
 Lambda = 100.0
 Gamma = [ ... ]
+torque_rate_limit = [ ... ]
 
-[observer]                 # optional: the StateObserver in front of the law
-bandwidth = 450.0
+[observer]                 # optional: AutoGains.observer, the StateObserver in front of the law
+bandwidth = 450.0          # or one per joint
 delay_periods = 1
+
+[robust]                   # optional: AutoGains.robust (zeta0, zeta1, sigma0, sigma1)
 
 [regressor]                # optional: the regressor the vectors belong to (`describe()`)
 regressor = "SlotineLiRegressor"
@@ -25,65 +30,110 @@ extras = ["armature", "viscous", "coulomb"]
 coulomb_epsilon = 0.05
 ```
 
-A file that names its regressor is read only with that regressor (`constructor_gains(...,
-regressor=)`): two regressors with the same number of columns, but other extras, differ.
+A file that names its regressor is read only with that regressor (`GainsFile.check`): two
+regressors with the same number of columns, but other extras, differ.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import warnings
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from smc_pin._toml import read_toml
-from smc_pin.controllers.state_observer import StateObserver
+from smc_pin.controllers.gains import AutoGains, ObserverGains
+from smc_pin.controllers.law_gains import RobustGains
 from smc_pin.errors import ConfigurationError
 from smc_pin.regressor import Regressor
 from smc_pin.robot import Robot
 
-__all__ = ["GainsFile", "constructor_gains", "read_gains", "write_gains"]
+__all__ = ["KINDS", "GainsFile", "constructor_gains", "read_gains", "write_gains"]
+
+KINDS = ("JointSMC", "CartesianSMC")
+"""The controllers a gains file is for."""
+
+_OWN = ("control_dt", "observer", "robust")  # AutoGains fields held elsewhere in the file
+_CONSTRUCTOR_DEFAULTS = {
+    "inertia_scaled": False,
+    "adaptive": True,
+    "leakage": 0.0,
+    "disturbance_feedforward": False,
+}
 
 
+@dataclass(frozen=True)
 class GainsFile:
     """The contents of a gains file.
 
     Attributes:
         kind: `"JointSMC"` or `"CartesianSMC"`.
         n_params: the number of regressor columns the parameter vectors have.
-        control_dt: the control period the gains are for [s].
-        gains: constructor arguments (vectors as `np.ndarray`).
-        observer: `{"bandwidth": ω_o, "delay_periods": d}`, or None.
+        gains: the gains (`AutoGains`, its control period and observer included).
         task: `{"frame": ..., "mode": ...}` for a `CartesianSMC`, else None.
         notes: free-form `[notes]` (how the gains were found), JSON-like.
         regressor: the regressor's `describe()` (class, basis, extras), or None (files
             written before it was recorded: only `n_params` is checked).
+
+    Raises:
+        ConfigurationError: an unknown kind, a Cartesian file without its task, or gains that
+            are not `AutoGains`.
     """
 
-    def __init__(
-        self,
-        kind: str,
-        n_params: int,
-        control_dt: float,
-        gains: dict[str, Any],
-        observer: dict[str, Any] | None = None,
-        task: dict[str, str] | None = None,
-        notes: dict[str, Any] | None = None,
-        regressor: dict[str, Any] | None = None,
-    ) -> None:
-        if kind not in ("JointSMC", "CartesianSMC"):
-            raise ConfigurationError(f"kind must be JointSMC or CartesianSMC, got {kind!r}")
-        if kind == "CartesianSMC" and (task is None or not {"frame", "mode"} <= set(task)):
+    kind: str
+    n_params: int
+    gains: AutoGains
+    task: dict[str, str] | None = None
+    notes: dict[str, Any] = field(default_factory=dict)
+    regressor: dict[str, Any] | None = None
+
+    def __post_init__(self) -> None:
+        if self.kind not in KINDS:
+            raise ConfigurationError(f"kind must be one of {KINDS}, got {self.kind!r}")
+        if self.kind == "CartesianSMC" and (
+            self.task is None or not {"frame", "mode"} <= set(self.task)
+        ):
             raise ConfigurationError("a CartesianSMC gains file needs its task's frame and mode")
-        self.kind = kind
-        self.n_params = int(n_params)
-        self.control_dt = float(control_dt)
-        self.gains = dict(gains)
-        self.observer = None if observer is None else dict(observer)
-        self.task = None if task is None else dict(task)
-        self.notes = dict(notes or {})
-        self.regressor = None if regressor is None else dict(regressor)
+        if not isinstance(self.gains, AutoGains):
+            raise ConfigurationError(f"gains must be AutoGains, got {type(self.gains).__name__}")
+        object.__setattr__(self, "n_params", int(self.n_params))
+        object.__setattr__(self, "notes", dict(self.notes or {}))
+
+    @property
+    def control_dt(self) -> float:
+        """The control period the gains are for [s]."""
+        return self.gains.control_dt
+
+    @property
+    def observer(self) -> ObserverGains | None:
+        """The observer in front of the law, or None."""
+        return self.gains.observer
+
+    def check(self, kind: str, regressor: Regressor) -> None:
+        """Raise unless the file is for a `kind` on `regressor`.
+
+        Raises:
+            ConfigurationError: another kind, or vectors for another regressor (fewer or more
+                columns, or another basis or extras than the file names).
+        """
+        if self.kind != kind:
+            raise ConfigurationError(f"the gains file is for a {self.kind}, not a {kind}")
+        if self.regressor is not None:
+            mine = regressor.describe()
+            if not _same_regressor(self.regressor, mine):
+                raise ConfigurationError(
+                    f"the gains file is for the regressor {self.regressor}, not {mine}: build "
+                    "the controller with the regressor the gains were tuned with"
+                )
+        if self.n_params != regressor.n_params:
+            raise ConfigurationError(
+                f"the gains file's vectors have {self.n_params} parameters, the regressor "
+                f"{regressor.n_params}: use the regressor the gains were tuned with (basis)"
+            )
 
 
 def _value(x: Any) -> str:
@@ -124,12 +174,18 @@ def write_gains(path: str | Path, file: GainsFile) -> Path:
     Raises:
         ConfigurationError: a gain that is not a number, a boolean, a string or a vector.
     """
-    head = {"kind": file.kind, "n_params": file.n_params, "control_dt": file.control_dt}
+    gains = file.gains
+    head = {"kind": file.kind, "n_params": file.n_params, "control_dt": gains.control_dt}
+    table = {
+        f.name: getattr(gains, f.name) for f in dataclasses.fields(gains) if f.name not in _OWN
+    }
     lines = ["# smc_pin gains: JointSMC.from_gains / CartesianSMC.from_gains read this file", ""]
     lines += _table("controller", {**head, **(file.task or {})})
-    lines += _table("gains", file.gains)
-    if file.observer is not None:
-        lines += _table("observer", file.observer)
+    lines += _table("gains", table)
+    if gains.observer is not None:
+        lines += _table("observer", dataclasses.asdict(gains.observer))
+    if gains.robust is not None:
+        lines += _table("robust", dataclasses.asdict(gains.robust))
     if file.regressor is not None:
         lines += _table("regressor", file.regressor)
     if file.notes:
@@ -140,38 +196,39 @@ def write_gains(path: str | Path, file: GainsFile) -> Path:
 
 
 def read_gains(path: str | Path) -> GainsFile:
-    """Read a gains file (vectors as float arrays).
+    """Read a gains file into its `AutoGains` (files of older versions included).
 
     Raises:
         ConfigurationError: a missing, unreadable or malformed file (the message says what).
     """
     file = Path(path)
     data = read_toml(file, "gains file")
-    unknown = set(data) - {"controller", "gains", "observer", "notes", "regressor"}
+    unknown = set(data) - {"controller", "gains", "observer", "robust", "notes", "regressor"}
     if unknown or "controller" not in data or "gains" not in data:
         raise ConfigurationError(
-            f"gains file {file} needs [controller] and [gains] (optional [observer], [notes], "
-            f"[regressor]); got {sorted(data)}"
+            f"gains file {file} needs [controller] and [gains] (optional [observer], [robust], "
+            f"[notes], [regressor]); got {sorted(data)}"
         )
     head = dict(data["controller"])
     try:
         kind, n_params, dt = head.pop("kind"), head.pop("n_params"), head.pop("control_dt")
     except KeyError as exc:
         raise ConfigurationError(f"gains file {file}: [controller] lacks {exc}") from None
-    gains = {
-        k: np.asarray(v, dtype=float) if isinstance(v, list) else v
-        for k, v in data["gains"].items()
-    }
-    return GainsFile(
-        kind,
-        n_params,
-        dt,
-        gains,
-        data.get("observer"),
-        head or None,
-        data.get("notes"),
-        data.get("regressor"),
-    )
+    values = dict(data["gains"])
+    names = {f.name for f in dataclasses.fields(AutoGains)} - set(_OWN)
+    if set(values) - names:
+        raise ConfigurationError(
+            f"gains file {file}: unknown gains {sorted(set(values) - names)}; allowed: "
+            f"{sorted(names)}"
+        )
+    try:
+        observer = None if "observer" not in data else ObserverGains(**data["observer"])
+        robust = None if "robust" not in data else RobustGains(**data["robust"])
+        gains = AutoGains(control_dt=dt, observer=observer, robust=robust, **values)
+    except TypeError as exc:
+        raise ConfigurationError(f"gains file {file}: {exc}") from None
+    return GainsFile(kind, n_params, gains, head or None, data.get("notes") or {},
+                     data.get("regressor"))  # fmt: skip
 
 
 def constructor_gains(
@@ -183,46 +240,41 @@ def constructor_gains(
     *,
     regressor: Regressor | None = None,
 ) -> dict[str, Any]:
-    """The constructor arguments of `file` for a `kind` on `robot`, its observer built.
+    """Deprecated: `GainsFile.check` and `JointSMC.from_auto_gains(regressor, file.gains)`.
 
-    Args:
-        file: the gains file.
-        kind: the controller class' name.
-        robot: the controller's robot.
-        n_params: the regressor's number of columns.
-        allowed: the constructor's argument names.
-        regressor: the controller's regressor: checked against the one the file names.
+    The file's gains by the constructors' keyword names of before, its observer built.
 
     Raises:
-        ConfigurationError: another kind, vectors for another regressor (fewer or more
-            columns, or another basis or extras than the file names), or an unknown gain.
+        ConfigurationError: another kind, vectors for another regressor, or an unknown gain.
     """
+    warnings.warn(
+        "constructor_gains is deprecated: GainsFile.check, then from_auto_gains(file.gains)",
+        DeprecationWarning,
+        stacklevel=2,
+    )
     if file.kind != kind:
         raise ConfigurationError(f"the gains file is for a {file.kind}, not a {kind}")
-    if regressor is not None and file.regressor is not None:
-        mine = regressor.describe()
-        if not _same_regressor(file.regressor, mine):
-            raise ConfigurationError(
-                f"the gains file is for the regressor {file.regressor}, not {mine}: build the "
-                "controller with the regressor the gains were tuned with"
-            )
+    if regressor is not None:
+        file.check(kind, regressor)
     if file.n_params != n_params:
         raise ConfigurationError(
             f"the gains file's vectors have {file.n_params} parameters, the regressor "
             f"{n_params}: use the regressor the gains were tuned with (basis)"
         )
-    unknown = set(file.gains) - allowed
+    gains = file.gains
+    out: dict[str, Any] = {}
+    for f in dataclasses.fields(gains):
+        value = getattr(gains, f.name)
+        if f.name in ("control_dt", "observer", "torque_rate_limit") or value is None:
+            continue
+        if f.name in _CONSTRUCTOR_DEFAULTS and value == _CONSTRUCTOR_DEFAULTS[f.name]:
+            continue  # the constructors' own default
+        out[f.name] = np.asarray(value) if isinstance(value, tuple) else value
+    unknown = set(out) - allowed
     if unknown:
         raise ConfigurationError(f"unknown gains {sorted(unknown)}; allowed: {sorted(allowed)}")
-    gains = dict(file.gains)
-    if file.observer is not None:
-        gains["estimator"] = StateObserver(
-            robot,
-            file.control_dt,
-            float(file.observer["bandwidth"]),
-            int(file.observer.get("delay_periods", 0)),
-        )
-    return gains
+    out["estimator"] = gains.estimator(robot)
+    return out
 
 
 def _same_regressor(recorded: dict[str, Any], mine: dict[str, object]) -> bool:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import inspect
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -14,13 +13,14 @@ import pinocchio as pin
 from smc_pin._validation import as_vector, check_dt
 from smc_pin.controllers.base import JointController
 from smc_pin.controllers.estimator import StateEstimator, lead_joint_reference
-from smc_pin.controllers.gains import SensorSpec, auto_joint_gains
-from smc_pin.controllers.gains_file import constructor_gains, read_gains
+from smc_pin.controllers.gains import AutoGains, SensorSpec
+from smc_pin.controllers.gains_file import read_gains
 from smc_pin.controllers.joint_reference import JointReference
-from smc_pin.controllers.law import RobustGains
-from smc_pin.controllers.reaching import ReachingGovernor
-from smc_pin.controllers.smc_base import ActuatorSpec, SlidingModeController
-from smc_pin.errors import ConfigurationError
+from smc_pin.controllers.law_gains import LawGains, LawOptions, LayerSpec, RobustGains
+from smc_pin.controllers.legacy import apply_moved, sort_moved, with_layer
+from smc_pin.controllers.reaching import ReachingGovernor, ReachingSpec
+from smc_pin.controllers.smc_base import SlidingModeController
+from smc_pin.controllers.torque_state import ActuatorSpec, DriveSpec
 from smc_pin.regressor import Regressor, SlotineLiRegressor
 from smc_pin.robot import Robot
 
@@ -28,6 +28,8 @@ __all__ = ["REACHING_RATE_SHARE", "JointSMC"]
 
 REACHING_RATE_SHARE = 0.25
 """The share of the drive's torque-rate limit the reaching governor's initial jerk may use."""
+
+_DESIGNED: Any = object()  # the estimator of the gains' own design
 
 
 class JointSMC(SlidingModeController, JointController):
@@ -43,43 +45,27 @@ class JointSMC(SlidingModeController, JointController):
     Args:
         regressor: Φ of eq. (7) for the controller's model of the arm.
         Lambda: Λ, positive definite: scalar, `(nv,)` or `(nv, nv)` [1/s].
-        Kd: K_d, positive definite: scalar, `(nv,)` or `(nv, nv)` [N·m·s/rad].
+        Kd: K_d, positive definite: scalar, `(nv,)` or `(nv, nv)` [N·m·s/rad] (per unit
+            inertia [1/s] with `options.inertia_scaled`).
         Gamma: adaptation rates Γ_i > 0, scalar or `(m,)`.
         eta0: initial bound estimates η̂_i(0) ≥ 0, scalar or `(m,)` (units of α_i).
-        boundary_layer: φ_j > 0 [rad/s], scalar or `(nv,)`; None (default) for the
-            discontinuous law.
+        boundary_layer: φ_j > 0 [rad/s], scalar or `(nv,)`, or a `LayerSpec` (with its
+            bandwidth, beyond the paper); None (default) for the discontinuous law.
         robust: `RobustGains` (or a mapping of its fields) for the law (17)–(21); None for (8).
         nominal: None (the paper, α₀ = 0), `"urdf"` (α₀ from the regressor's robot) or `(m,)`.
-        layer_bandwidth: beyond the paper: the largest bandwidth [1/s] the switching term may
-            add inside the boundary layer, which is widened when needed (sampled control).
-        layer_inertia: the constant inertia `(nv, nv)` that bandwidth refers to (unless
-            `inertia_scaled`).
-        inertia_scaled: `Kd` is per unit inertia [1/s] and multiplied by the model's `M(q)`
-            every step (`K_d = L Kd Lᵀ`, `M = L Lᵀ`); the layer bandwidth uses the same `M(q)`.
-        torque_limit: None, `"urdf"` (the URDF effort limits) or `(nv,)` [N·m]: torques are
-            scaled down as a whole to fit and the adaptation frozen meanwhile (anti-windup).
-        adaptive: False freezes η̂ and σ̂ (classic SMC with fixed bounds, `ClassicSMC`).
-        eta_max: beyond the paper: an upper bound on each η̂_i (None: none).
-        leakage: beyond the paper: σ-modification rate [1/s] (0: none); docs/safety.md.
         estimator: a `StateEstimator` between the measurement and the law (see
             `SlidingModeController`); `auto(..., sensor=...)` builds one.
-        actuator: the drive (`smc_pin.sensing.ActuatorModel`): its effort and rate limits
-            bound the torque at every period, the start included (see
-            `SlidingModeController`).
-        max_reaching_velocity: beyond the paper: v̄ [rad/s], scalar or `(nv,)`, the largest
-            velocity `Λ q̃` may ask for (a bounded reaching phase; `JointReference`). None:
-            unbounded.
-        reaching_bandwidth: beyond the paper: ω [rad/s] of the `ReachingGovernor` that
-            closes the error found at the first step along a smooth, monotone path (with an
-            actuator's rate limit, ω is lowered so that the path's jerk asks for at most
-            `REACHING_RATE_SHARE` of it). None: the law closes it directly.
-        feedback_limit: beyond the paper: the largest feedback torque per joint [N·m]
-            (`BoundEstimationLaw`); None: unbounded.
-        disturbance_feedforward: beyond the paper: add `− M(q) ŵ`, the estimator's
-            disturbance estimate (a `StateObserver`'s ŵ [rad/s²]) as a torque.
-        torque_bandwidth: beyond the paper, with an actuator's rate limit: the torque state
-            follows the law's demand through a first-order lag of this bandwidth [rad/s]
-            before the rate limit (None: at once).
+        options: beyond the paper (`LawOptions`): inertia-scaled gains, fixed bounds, a cap
+            and a leakage on η̂, a bounded feedback, the disturbance feedforward.
+        drive: the torque limit and the drive (`DriveSpec`): its effort and rate limits
+            bound the torque at every period, the start included (`SlidingModeController`).
+        reaching: beyond the paper (`ReachingSpec`): the largest velocity `Λ q̃` may ask for
+            (`JointReference`), and the bandwidth of the `ReachingGovernor` that closes the
+            error found at the first step along a smooth, monotone path (under a drive's rate
+            limit, lowered so that the path's jerk asks for at most `REACHING_RATE_SHARE` of
+            it).
+        **moved: the keywords these records replaced (`torque_limit=`, `eta_max=`, ...;
+            `smc_pin.controllers.legacy.MOVED`), with a `DeprecationWarning`.
 
     Raises:
         ConfigurationError: if Λ or K_d is not positive definite (the message says which), or
@@ -93,54 +79,33 @@ class JointSMC(SlidingModeController, JointController):
         Kd: npt.ArrayLike,
         Gamma: npt.ArrayLike,
         eta0: npt.ArrayLike,
-        boundary_layer: npt.ArrayLike | None = None,
+        boundary_layer: npt.ArrayLike | LayerSpec | None = None,
         robust: RobustGains | Mapping[str, float] | None = None,
         nominal: str | npt.ArrayLike | None = None,
-        layer_bandwidth: float | None = None,
-        layer_inertia: npt.ArrayLike | None = None,
-        inertia_scaled: bool = False,
-        torque_limit: str | npt.ArrayLike | None = None,
-        adaptive: bool = True,
-        eta_max: npt.ArrayLike | None = None,
-        leakage: float = 0.0,
+        *,
         estimator: StateEstimator | None = None,
-        actuator: ActuatorSpec | None = None,
-        max_reaching_velocity: npt.ArrayLike | None = None,
-        reaching_bandwidth: float | None = None,
-        feedback_limit: npt.ArrayLike | None = None,
-        disturbance_feedforward: bool = False,
-        torque_bandwidth: float | None = None,
+        options: LawOptions | None = None,
+        drive: DriveSpec | None = None,
+        reaching: ReachingSpec | None = None,
+        **moved: Any,
     ) -> None:
+        parts = sort_moved(type(self).__name__, moved, ("layer", "options", "drive", "reaching"))
+        boundary_layer = with_layer(boundary_layer, parts["layer"])
+        gains = LawGains(Kd, Gamma, eta0, boundary_layer, robust, nominal)  # type: ignore[arg-type]
         super().__init__(
-            regressor,
-            Kd=Kd,
-            Gamma=Gamma,
-            eta0=eta0,
-            boundary_layer=boundary_layer,
-            robust=robust,
-            nominal=nominal,
-            layer_bandwidth=layer_bandwidth,
-            layer_inertia=layer_inertia,
-            inertia_scaled=inertia_scaled,
-            torque_limit=torque_limit,
-            adaptive=adaptive,
-            eta_max=eta_max,
-            leakage=leakage,
-            estimator=estimator,
-            actuator=actuator,
-            feedback_limit=feedback_limit,
-            disturbance_feedforward=disturbance_feedforward,
-            torque_bandwidth=torque_bandwidth,
-        )
-        self._ref = JointReference(self.robot, Lambda, max_reaching_velocity)
+            regressor, gains, estimator=estimator,
+            options=apply_moved(options, LawOptions, parts["options"]),
+            drive=apply_moved(drive, DriveSpec, parts["drive"]),
+        )  # fmt: skip
+        self.reaching = apply_moved(reaching, ReachingSpec, parts["reaching"]) or ReachingSpec()
+        self._ref = JointReference(self.robot, Lambda, self.reaching.max_velocity)
         rate = self.law.torque_rate_limit
+        bandwidth = self.reaching.bandwidth
         self.governor = (
             None
-            if reaching_bandwidth is None
+            if bandwidth is None
             else ReachingGovernor(
-                self.nv,
-                reaching_bandwidth,
-                None if rate is None else REACHING_RATE_SHARE * rate,
+                self.nv, bandwidth, None if rate is None else REACHING_RATE_SHARE * rate
             )
         )
         self._governor_data = self._model.createData()
@@ -171,23 +136,43 @@ class JointSMC(SlidingModeController, JointController):
                 returned controller's own output respects the drive's effort and rate limits
                 at every period, the start included (from the torque given to `hold`), by
                 the rate-aware gains of docs/gains.md.
-            **overrides: any constructor argument (`Lambda`, `Kd`, `Gamma`, `eta0`,
-                `boundary_layer`, `robust`, `nominal`), or `q_ref`, the configuration `(nq,)`
-                at which the inertia is taken (default: neutral). Overrides win.
+            **overrides: any field of `AutoGains` (`Lambda`, `Kd`, `Gamma`, `eta0`,
+                `boundary_layer`, `robust`, `nominal`, `torque_limit`, ...), `estimator` (the
+                controller's, in place of the designed observer), or `q_ref`, the
+                configuration `(nq,)` at which the inertia is taken (default: neutral).
+                Overrides win.
+
+        Raises:
+            ConfigurationError: an unknown override (the message lists the allowed ones), or
+                a design that does not fit (`AutoGains.design`).
         """
         if isinstance(regressor, Robot):
             regressor = SlotineLiRegressor(regressor, "base")
         dt = check_dt(control_dt, "control_dt")
         q_ref = overrides.pop("q_ref", None)
-        gains = auto_joint_gains(regressor, dt, q_ref=q_ref, sensor=sensor, actuator=actuator)
-        allowed = set(inspect.signature(cls.__init__).parameters) - {"self", "regressor"}
-        unknown = set(overrides) - allowed
-        if unknown:
-            raise ConfigurationError(
-                f"unknown overrides {sorted(unknown)}; allowed: {sorted(allowed)} and q_ref"
-            )
-        gains.update(overrides)
-        return cls(regressor, **gains)
+        estimator = overrides.pop("estimator", _DESIGNED)
+        gains = AutoGains.design(regressor, dt, q_ref=q_ref, sensor=sensor, actuator=actuator)
+        gains = gains.overridden(overrides, also=("estimator", "q_ref"))
+        return cls.from_auto_gains(regressor, gains, estimator=estimator)
+
+    @classmethod
+    def from_auto_gains(
+        cls, regressor: Regressor, gains: AutoGains, *, estimator: Any = _DESIGNED
+    ) -> JointSMC:
+        """The controller `gains` describe (`AutoGains`), its observer built.
+
+        Args:
+            regressor: the regressor the gains were designed for.
+            gains: the design.
+            estimator: the controller's estimator in place of the design's observer (None:
+                none); default: the design's.
+        """
+        return cls(
+            regressor, gains.Lambda, gains.Kd, gains.Gamma, gains.eta0, gains.layer(),
+            gains.robust, gains.nominal,
+            estimator=gains.estimator(regressor.robot) if estimator is _DESIGNED else estimator,
+            options=gains.options(), drive=gains.drive(), reaching=gains.reaching(),
+        )  # fmt: skip
 
     @classmethod
     def from_gains(cls, regressor: Regressor | Robot, path: str | Path) -> JointSMC:
@@ -196,18 +181,17 @@ class JointSMC(SlidingModeController, JointController):
         Args:
             regressor: the regressor the gains were tuned with, or a `Robot` (a base-basis
                 `SlotineLiRegressor` is built, as `auto` and `smc-pin tune` do).
-            path: the file (see `smc_pin.controllers.gains_file`); its `[observer]`, if any,
-                becomes the controller's `StateObserver`.
+            path: the file (see `smc_pin.controllers.gains_file`): its `AutoGains`, the
+                `[observer]` (if any) the controller's `StateObserver`.
 
         Raises:
             ConfigurationError: a file for another controller or regressor, or malformed.
         """
         if isinstance(regressor, Robot):
             regressor = SlotineLiRegressor(regressor, "base")
-        allowed = set(inspect.signature(cls.__init__).parameters) - {"self", "regressor"}
         file = read_gains(path)
-        gains = constructor_gains(file, "JointSMC", regressor.robot, regressor.n_params, allowed)
-        return cls(regressor, **gains)
+        file.check(cls.__name__, regressor)
+        return cls.from_auto_gains(regressor, file.gains)
 
     # --- state -----------------------------------------------------------------------------
     @property

@@ -19,13 +19,51 @@ limit on every joint (`bandwidth_for`). The governor acts once per run (after `r
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass
+
 import numpy as np
 import numpy.typing as npt
 
 from smc_pin._validation import as_positive_vector
 from smc_pin.errors import ConfigurationError
 
-__all__ = ["ReachingGovernor"]
+__all__ = ["ReachingGovernor", "ReachingSpec"]
+
+
+@dataclass(frozen=True)
+class ReachingSpec:
+    """A bounded reaching phase for a joint-space law (beyond the paper).
+
+    Attributes:
+        max_velocity: v̄ > 0 [rad/s], scalar or `(nv,)`: the largest velocity `Λ q̃` may ask
+            for (`JointReference`); None: unbounded.
+        bandwidth: ω > 0 [rad/s] of the `ReachingGovernor` that closes the error found at the
+            first step along a smooth, monotone path (lowered under a drive's rate limit);
+            None: the law closes it directly.
+
+    Raises:
+        ConfigurationError: a velocity or bandwidth that is not > 0.
+    """
+
+    max_velocity: float | tuple[float, ...] | None = None
+    bandwidth: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.max_velocity is not None:
+            v = np.asarray(self.max_velocity, dtype=float)
+            if v.ndim > 1 or not (np.all(np.isfinite(v)) and np.all(v > 0)):
+                raise ConfigurationError(
+                    f"max_reaching_velocity must be > 0 [rad/s], got {self.max_velocity!r}"
+                )
+            object.__setattr__(
+                self, "max_velocity", float(v) if v.ndim == 0 else tuple(float(x) for x in v)
+            )
+        b = self.bandwidth
+        if b is not None:
+            if isinstance(b, bool) or not (math.isfinite(b) and b > 0):
+                raise ConfigurationError(f"reaching max_bandwidth must be > 0 [rad/s], got {b!r}")
+            object.__setattr__(self, "bandwidth", float(b))
 
 
 class ReachingGovernor:

@@ -9,7 +9,6 @@ buffers and the read-only state.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Protocol
 
 import numpy as np
 import numpy.typing as npt
@@ -19,7 +18,15 @@ from smc_pin._validation import as_vector
 from smc_pin.controllers.base import Controller
 from smc_pin.controllers.estimator import StateEstimator
 from smc_pin.controllers.inertia import ModelInertia
-from smc_pin.controllers.law import BoundEstimationLaw, RobustGains, TorqueRateLimiter
+from smc_pin.controllers.law import BoundEstimationLaw
+from smc_pin.controllers.law_gains import LawGains, LawOptions, RobustGains
+from smc_pin.controllers.torque_state import (
+    ActuatorSpec,
+    DriveSpec,
+    TorqueState,
+    resolve_actuator,
+    resolve_torque_limit,
+)
 from smc_pin.errors import ConfigurationError
 from smc_pin.regressor import Regressor
 from smc_pin.robot import Robot
@@ -35,83 +42,27 @@ __all__ = [
 ]
 
 
-class ActuatorSpec(Protocol):
-    """What a rate-aware controller reads of a drive: `smc_pin.sensing.ActuatorModel` has it."""
-
-    def effort_vector(self, nv: int) -> np.ndarray | None:
-        """τ_max `(nv,)` [N·m], or None."""
-
-    def rate_vector(self, nv: int) -> np.ndarray | None:
-        """τ̇_max `(nv,)` [N·m/s], or None."""
-
-
-def resolve_actuator(
-    robot: Robot, torque_limit: str | npt.ArrayLike | None, actuator: ActuatorSpec | None
-) -> tuple[np.ndarray | None, np.ndarray | None]:
-    """`(torque limit, torque rate limit)` `(nv,)` for a controller driving `actuator`.
-
-    The torque limit is the smaller of `torque_limit` (see `resolve_torque_limit`) and the
-    drive's effort limit; the rate limit is the drive's (None: none).
-
-    Raises:
-        ConfigurationError: `actuator` is not an `ActuatorModel`-like object, or its limits
-            do not fit the arm.
-    """
-    limit = resolve_torque_limit(robot, torque_limit)
-    if actuator is None:
-        return limit, None
-    try:
-        effort = actuator.effort_vector(robot.nv)
-        rate = actuator.rate_vector(robot.nv)
-    except AttributeError:
-        raise ConfigurationError(
-            "actuator must be a smc_pin.sensing.ActuatorModel (effort_vector, rate_vector), "
-            f"got {actuator!r}"
-        ) from None
-    if effort is not None:
-        limit = effort if limit is None else np.minimum(limit, effort)
-    return limit, rate
-
-
-def resolve_torque_limit(robot: Robot, limit: str | npt.ArrayLike | None) -> np.ndarray | None:
-    """Torque limits `(nv,)` [N·m]: None, `"urdf"` (effort limits, all > 0) or given values.
-
-    Raises:
-        ConfigurationError: `"urdf"` on a URDF without effort limits on every joint, or an
-            unknown string.
-    """
-    if limit is None:
-        return None
-    if isinstance(limit, str):
-        if limit != "urdf":
-            raise ConfigurationError(f"torque_limit must be None, 'urdf' or values, got {limit!r}")
-        effort = robot.effort_limit
-        if np.any(effort <= 0) or not np.all(np.isfinite(effort)):
-            raise ConfigurationError(
-                f"robot {robot.name!r} lacks effort limits on some joints ({effort}); give "
-                "torque_limit values"
-            )
-        return effort
-    return np.asarray(limit, dtype=float)
-
-
 def resolve_drive(
     robot: Robot,
     torque_limit: str | npt.ArrayLike | None,
     actuator: ActuatorSpec | None,
     torque_bandwidth: float | None = None,
-) -> tuple[np.ndarray | None, TorqueRateLimiter | None]:
-    """The baselines' drive: `(torque limit, the torque state or None)` (`resolve_actuator`).
+) -> tuple[np.ndarray | None, TorqueState | None]:
+    """The baselines' drive: `(torque limit, the torque state or None)` (`DriveSpec`).
 
     Raises:
         ConfigurationError: as `resolve_actuator`; a torque bandwidth without a rate limit.
     """
-    limit, rate = resolve_actuator(robot, torque_limit, actuator)
-    if rate is None:
-        if torque_bandwidth is not None:
-            raise ConfigurationError("torque_bandwidth needs an actuator with a rate limit")
-        return limit, None
-    return limit, TorqueRateLimiter(robot.nv, rate, limit, torque_bandwidth)
+    limit = torque_limit if isinstance(torque_limit, str) else _as_values(torque_limit)
+    spec = DriveSpec(torque_limit=limit, actuator=actuator, torque_bandwidth=torque_bandwidth)
+    return spec.torque_state(robot)
+
+
+def _as_values(x: npt.ArrayLike | None) -> float | tuple[float, ...] | None:
+    if x is None:
+        return None
+    arr = np.asarray(x, dtype=float)
+    return float(arr) if arr.ndim == 0 else tuple(float(v) for v in arr.reshape(-1))
 
 
 def resolve_nominal(regressor: Regressor, nominal: str | npt.ArrayLike | None) -> np.ndarray | None:
@@ -137,16 +88,7 @@ def resolve_nominal(regressor: Regressor, nominal: str | npt.ArrayLike | None) -
 
 def resolve_robust(robust: RobustGains | Mapping[str, float] | None) -> RobustGains | None:
     """Accept `RobustGains`, a mapping of its fields (`zeta0`, `zeta1`, ...) or None."""
-    if robust is None or isinstance(robust, RobustGains):
-        return robust
-    if isinstance(robust, Mapping):
-        try:
-            return RobustGains(**robust)
-        except TypeError as exc:
-            raise ConfigurationError(
-                f"robust: {exc}; fields: zeta0, zeta1, sigma0, sigma1"
-            ) from None
-    raise ConfigurationError(f"robust must be RobustGains, a mapping or None, got {robust!r}")
+    return RobustGains.of(robust)
 
 
 class SlidingModeController(Controller):
@@ -154,59 +96,32 @@ class SlidingModeController(Controller):
 
     Args:
         regressor: Φ of eq. (7) for the controller's model of the arm.
-        Kd: K_d, positive definite: scalar, `(nv,)` or `(nv, nv)` [N·m·s/rad] (per unit
-            inertia [1/s] with `inertia_scaled`).
-        Gamma: adaptation rates Γ_i > 0, scalar or `(m,)`.
-        eta0: initial bound estimates η̂_i(0) ≥ 0, scalar or `(m,)` (units of α_i).
-        boundary_layer: φ_j > 0 [rad/s], scalar or `(nv,)`; None for the discontinuous law.
-        robust: `RobustGains` (or a mapping of its fields) for the law (17)–(21); None for (8).
-        nominal: None (the paper, α₀ = 0), `"urdf"` (α₀ from the regressor's robot) or `(m,)`.
-        layer_bandwidth: beyond the paper: the largest bandwidth [1/s] the switching term may
-            add inside the boundary layer, which is widened when needed (sampled control).
-        layer_inertia: the constant inertia `(nv, nv)` that bandwidth refers to (unless
-            `inertia_scaled`).
-        inertia_scaled: `Kd` is per unit inertia [1/s] and multiplied by the model's `M(q)`
-            every step (`K_d = L Kd Lᵀ`, `M = L Lᵀ`); the layer bandwidth uses the same `M(q)`.
-        torque_limit: None, `"urdf"` (the URDF effort limits) or `(nv,)` [N·m]: a torque beyond
-            a limit is scaled down as a whole and the adaptation frozen (anti-windup).
-        adaptive: False freezes η̂ and σ̂ at their initial values (classic SMC, fixed bounds).
-        eta_max: an upper bound on each η̂_i, or None (the paper: none); see docs/safety.md.
-        leakage: σ-modification rate [1/s] pulling η̂ back to η̂(0) (0: the paper's law).
+        gains: the law's gains (`LawGains`: K_d, Γ, η̂(0), the boundary layer, the robust
+            gains, the nominal parameters: None, `"urdf"` or `(m,)`).
+        options: what the law does beyond the paper (`LawOptions`), or None.
+        drive: what the torque meets (`DriveSpec`): its effort limit (`"urdf"`, values, the
+            actuator's) bounds the torque with anti-windup; a rate limit makes the torque a
+            `TorqueState` that moves by at most `τ̇_max T` per robot period from the torque
+            held (`hold`; without it, the model's bias torque at the first state), with the
+            adaptation frozen in a period where it had to (no windup). None: neither.
         estimator: a `StateEstimator` run on the measured state before every step (and told
             every torque); one that predicts (`lead > 0`) also moves the reference ahead by
             its lead. `auto(..., sensor=...)` builds the one its gains assume.
-        actuator: the drive (`smc_pin.sensing.ActuatorModel`), or None. Its effort limit
-            tightens `torque_limit`; its rate limit makes the torque a state that moves by at
-            most `τ̇_max T` per period from the torque held (`hold`; without it, the model's
-            bias torque at the first state), with the adaptation frozen in a period where it
-            had to (no windup). The estimator is told the torque so limited, the one applied.
 
     Raises:
-        ConfigurationError: on a gain of the wrong shape, or a K_d that is not positive
-            definite.
+        ConfigurationError: on a gain of the wrong shape, a K_d that is not positive
+            definite, an estimator of another size, or a disturbance feedforward without a
+            disturbance estimate.
     """
 
     def __init__(
         self,
         regressor: Regressor,
-        Kd: npt.ArrayLike,
-        Gamma: npt.ArrayLike,
-        eta0: npt.ArrayLike,
-        boundary_layer: npt.ArrayLike | None = None,
-        robust: RobustGains | Mapping[str, float] | None = None,
-        nominal: str | npt.ArrayLike | None = None,
-        layer_bandwidth: float | None = None,
-        layer_inertia: npt.ArrayLike | None = None,
-        inertia_scaled: bool = False,
-        torque_limit: str | npt.ArrayLike | None = None,
-        adaptive: bool = True,
-        eta_max: npt.ArrayLike | None = None,
-        leakage: float = 0.0,
+        gains: LawGains,
+        *,
+        options: LawOptions | None = None,
+        drive: DriveSpec | None = None,
         estimator: StateEstimator | None = None,
-        actuator: ActuatorSpec | None = None,
-        feedback_limit: npt.ArrayLike | None = None,
-        disturbance_feedforward: bool = False,
-        torque_bandwidth: float | None = None,
     ) -> None:
         if not isinstance(regressor, Regressor):
             raise ConfigurationError(
@@ -214,6 +129,43 @@ class SlidingModeController(Controller):
             )
         self.regressor = regressor
         self.robot = regressor.robot
+        self.estimator = estimator
+        opts = LawOptions() if options is None else options
+        self.drive = DriveSpec() if drive is None else drive
+        self.actuator = self.drive.actuator
+        limit, state = self.drive.torque_state(self.robot)
+        alpha0 = resolve_nominal(regressor, gains.nominal)
+        law_gains = LawGains(
+            gains.Kd, gains.Gamma, gains.eta0, gains.boundary_layer, gains.robust,
+            None if alpha0 is None else tuple(alpha0),
+        )  # fmt: skip
+        nv, m = regressor.nv, regressor.n_params
+        self.law = BoundEstimationLaw(
+            nv, m, law_gains, opts, torque_limit=limit, torque_state=state
+        )
+        if opts.disturbance_feedforward and not hasattr(estimator, "disturbance"):
+            raise ConfigurationError(
+                "disturbance_feedforward needs an estimator with a disturbance estimate "
+                "(a StateObserver)"
+            )
+        self.disturbance_feedforward = opts.disturbance_feedforward
+        self._full_inertia = ModelInertia(self.robot) if opts.disturbance_feedforward else None
+        self._model = self.robot.model
+        self._inertia = ModelInertia(self.robot) if opts.inertia_scaled else None
+        self._v_r = np.zeros(nv)
+        self._a_r = np.zeros(nv)
+        self._s = np.zeros(nv)
+        self._phi = np.empty((nv, m))
+        self._tau = np.empty(nv)
+        self._bias_data = self._model.createData()
+
+    @property
+    def estimator(self) -> StateEstimator | None:
+        """The `StateEstimator` between the measurement and the law, or None."""
+        return self._estimator
+
+    @estimator.setter
+    def estimator(self, estimator: StateEstimator | None) -> None:
         if estimator is not None and (
             not isinstance(estimator, StateEstimator)
             or (estimator.nq, estimator.nv) != (self.robot.nq, self.robot.nv)
@@ -221,45 +173,7 @@ class SlidingModeController(Controller):
             raise ConfigurationError(
                 f"estimator must be a StateEstimator for nq={self.robot.nq}, nv={self.robot.nv}"
             )
-        self.estimator = estimator
-        nv, m = regressor.nv, regressor.n_params
-        limit, rate = resolve_actuator(regressor.robot, torque_limit, actuator)
-        self.actuator = actuator
-        self.law = BoundEstimationLaw(
-            nv,
-            m,
-            Kd=Kd,
-            Gamma=Gamma,
-            eta0=eta0,
-            boundary_layer=boundary_layer,
-            robust=resolve_robust(robust),
-            alpha0=resolve_nominal(regressor, nominal),
-            layer_bandwidth=layer_bandwidth,
-            layer_inertia=layer_inertia,
-            inertia_scaled=inertia_scaled,
-            torque_limit=limit,
-            adaptive=adaptive,
-            eta_max=eta_max,
-            leakage=leakage,
-            torque_rate_limit=rate,
-            feedback_limit=feedback_limit,
-            torque_bandwidth=torque_bandwidth,
-        )
-        if disturbance_feedforward and not hasattr(estimator, "disturbance"):
-            raise ConfigurationError(
-                "disturbance_feedforward needs an estimator with a disturbance estimate "
-                "(a StateObserver)"
-            )
-        self.disturbance_feedforward = bool(disturbance_feedforward)
-        self._full_inertia = ModelInertia(self.robot) if disturbance_feedforward else None
-        self._model = self.robot.model
-        self._inertia = ModelInertia(self.robot) if inertia_scaled else None
-        self._v_r = np.zeros(nv)
-        self._a_r = np.zeros(nv)
-        self._s = np.zeros(nv)
-        self._phi = np.empty((nv, m))
-        self._tau = np.empty(nv)
-        self._bias_data = self._model.createData()
+        self._estimator = estimator
 
     # --- read-only state -------------------------------------------------------------------
     @property
@@ -322,10 +236,9 @@ class SlidingModeController(Controller):
         Raises:
             InputError: a wrong shape or a non-finite value.
         """
-        held = as_vector(u0, self.nv, "u0")
-        self.law.hold(held)
+        held = self.law.hold(as_vector(u0, self.nv, "u0"))
         if self.estimator is not None:
-            self.estimator.hold(self.law.held)
+            self.estimator.hold(held)
 
     def sync(self, tau: npt.ArrayLike) -> None:
         """The torque `tau (nv,)` [N·m] the joint received in the last period, mid-run.

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -11,15 +10,16 @@ import pinocchio as pin
 
 from smc_pin._validation import as_gain_matrix, as_vector, check_dt
 from smc_pin.controllers.base import TaskController
-from smc_pin.controllers.computed_torque import bias_torque, scale_to_limit
-from smc_pin.controllers.smc_base import ActuatorSpec, resolve_drive
-from smc_pin.controllers.task_space import TaskSpace
+from smc_pin.controllers.computed_torque import bias_torque
+from smc_pin.controllers.legacy import apply_moved, sort_moved
+from smc_pin.controllers.task_space import TaskOptions, TaskSpace
+from smc_pin.controllers.torque_state import DrivenController, DriveSpec
 from smc_pin.robot import Robot
 
 __all__ = ["TaskComputedTorque"]
 
 
-class TaskComputedTorque(TaskController):
+class TaskComputedTorque(DrivenController, TaskController):
     """`u = M₀ q̈_c + C₀ q̇ + g₀` with `q̈_c = J⁺(ẍ_d − K_d ẋ̃ − K_p x̃ − J̇ q̇)` (+ posture).
 
     The same `TaskSpace` as `CartesianSMC` (LOCAL_WORLD_ALIGNED, damped `J⁺`, null-space
@@ -32,9 +32,10 @@ class TaskComputedTorque(TaskController):
         mode: `"position"` or `"pose"`.
         Kp: K_p in task space [1/s²], positive definite.
         Kd: K_d in task space [1/s], positive definite.
-        axes, singular_threshold, max_damping, posture, posture_gain: as `CartesianSMC`.
-        torque_limit: None, `"urdf"` or `(nv,)` [N·m].
-        actuator, torque_bandwidth: the drive, as for `ComputedTorque`.
+        task: as for `CartesianSMC` (`TaskOptions`).
+        drive: the torque limit and the drive, as for `ComputedTorque` (`DriveSpec`).
+        **moved: `axes=`, `posture_gain=`, ..., `torque_limit=`, `actuator=`,
+            `torque_bandwidth=` (now the records'), with a `DeprecationWarning`.
     """
 
     def __init__(
@@ -45,49 +46,22 @@ class TaskComputedTorque(TaskController):
         *,
         Kp: npt.ArrayLike,
         Kd: npt.ArrayLike,
-        axes: Sequence[int] | None = None,
-        singular_threshold: float = 0.02,
-        max_damping: float = 0.02,
-        posture: npt.ArrayLike | None = None,
-        posture_gain: float = 5.0,
-        torque_limit: str | npt.ArrayLike | None = None,
-        actuator: ActuatorSpec | None = None,
-        torque_bandwidth: float | None = None,
+        task: TaskOptions | None = None,
+        drive: DriveSpec | None = None,
+        **moved: Any,
     ) -> None:
+        parts = sort_moved(type(self).__name__, moved, ("task", "drive"))
         self.robot = robot
-        self.task = TaskSpace(
-            robot,
-            frame,
-            mode,
-            axes=axes,
-            singular_threshold=singular_threshold,
-            max_damping=max_damping,
-            posture=posture,
-            posture_gain=posture_gain,
-        )
+        self.task = TaskSpace(robot, frame, mode, apply_moved(task, TaskOptions, parts["task"]))
         self.Kp = as_gain_matrix(Kp, self.task.dim, "Kp")
         self.Kd = as_gain_matrix(Kd, self.task.dim, "Kd")
-        self.torque_limit, self.rate_limiter = resolve_drive(
-            robot, torque_limit, actuator, torque_bandwidth
-        )
+        self._set_drive(robot, apply_moved(drive, DriveSpec, parts["drive"]))
         self._data = robot.model.createData()
-        self.saturated = False
 
     def reset(self) -> None:
         """Forget the posture taken at the first step; back to the torque given to `hold`."""
         self.task.reset()
-        if self.rate_limiter is not None:
-            self.rate_limiter.reset()
-
-    def hold(self, u0: npt.ArrayLike) -> None:
-        """The torque `(nv,)` [N·m] held before the first period (with a rate limit)."""
-        if self.rate_limiter is not None:
-            self.rate_limiter.hold(as_vector(u0, self.nv, "u0"))
-
-    def sync(self, tau: npt.ArrayLike) -> None:
-        """The torque `(nv,)` [N·m] the joint received mid-run (with a rate limit)."""
-        if self.rate_limiter is not None:
-            self.rate_limiter.sync(as_vector(tau, self.nv, "tau"))
+        self._reset_drive()
 
     def step(
         self,
@@ -111,9 +85,5 @@ class TaskComputedTorque(TaskController):
             dv, da = self.task.posture_terms(qa, va, null)
             acc += self.task.posture_gain * dv + 2.0 * da
         tau = np.array(pin.rnea(self.robot.model, self._data, qa, va, acc))
-        self.saturated = scale_to_limit(tau, self.torque_limit)
-        drive = self.rate_limiter
-        if drive is not None:
-            start = None if drive.known else bias_torque(self.robot, self._data, qa, va)
-            drive.apply(tau, dt, start)
+        self._drive_torque(tau, dt, lambda: bias_torque(self.robot, self._data, qa, va))
         return tau

@@ -21,7 +21,7 @@ reference stays bounded. On a redundant arm
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -33,7 +33,7 @@ from smc_pin._validation import as_vector
 from smc_pin.errors import ConfigurationError, InputError
 from smc_pin.robot import Robot
 
-__all__ = ["TASK_MODES", "TaskSpace", "as_pose", "log3"]
+__all__ = ["TASK_MODES", "TaskOptions", "TaskSpace", "as_pose", "log3"]
 
 TASK_MODES = ("position", "pose")
 _WORLD = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -62,6 +62,47 @@ def as_pose(x: Any, name: str = "x_d") -> pin.SE3:
     return x if isinstance(x, pin.SE3) else pin.SE3(mat[:3, :3].copy(), mat[:3, 3].copy())
 
 
+@dataclass(frozen=True)
+class TaskOptions:
+    """How a task-space law inverts the Jacobian and holds its null space.
+
+    Attributes:
+        axes: position mode only: the world axes controlled, e.g. `(0, 2)`; None: all three.
+        singular_threshold: ε: damping starts when the smallest singular value is below it.
+        max_damping: λ_max, the damping at a singularity.
+        posture: the posture `(nq,)` held in the null space of redundant arms; default the
+            configuration at the first step after construction or `reset`.
+        posture_gain: k_n > 0 [1/s].
+
+    Raises:
+        ConfigurationError: axes that are not distinct indices among 0, 1, 2, or a constant
+            that is not finite and > 0.
+    """
+
+    axes: tuple[int, ...] | None = None
+    singular_threshold: float = 0.02
+    max_damping: float = 0.02
+    posture: tuple[float, ...] | None = None
+    posture_gain: float = 5.0
+
+    def __post_init__(self) -> None:
+        if self.axes is not None:
+            chosen = tuple(int(a) for a in self.axes)
+            if not chosen or len(set(chosen)) != len(chosen) or not set(chosen) <= {0, 1, 2}:
+                raise ConfigurationError(
+                    f"axes must be distinct indices among 0, 1, 2, got {self.axes}"
+                )
+            object.__setattr__(self, "axes", chosen)
+        for name in ("singular_threshold", "max_damping", "posture_gain"):
+            value = getattr(self, name)
+            if not np.isfinite(value) or value <= 0:
+                raise ConfigurationError(f"{name} must be finite and > 0, got {value!r}")
+            object.__setattr__(self, name, float(value))
+        if self.posture is not None:
+            posture = np.asarray(self.posture, dtype=float).reshape(-1)
+            object.__setattr__(self, "posture", tuple(float(x) for x in posture))
+
+
 class TaskSpace:
     """A frame's task (position, chosen axes, or pose) on a robot, with its damped inverse.
 
@@ -69,60 +110,38 @@ class TaskSpace:
         robot: the controller's model.
         frame: the controlled frame (an unknown name raises `InputError` listing the frames).
         mode: `"position"` or `"pose"`.
-        axes: position mode only: the world axes controlled, e.g. `(0, 2)`.
-        singular_threshold: ε: damping starts when the smallest singular value is below it.
-        max_damping: λ_max, the damping at a singularity.
-        posture: the posture `(nq,)` held in the null space of redundant arms; default the
-            configuration at the first call of `posture_terms` after construction or `reset`.
-        posture_gain: k_n > 0 [1/s].
+        options: the axes, the damped inverse's constants and the posture (`TaskOptions`).
 
     Raises:
-        ConfigurationError: on an unknown mode, bad axes or non-positive constants.
+        ConfigurationError: on an unknown mode, or axes in pose mode.
         InputError: on an unknown frame or a posture of the wrong shape.
     """
 
     def __init__(
-        self,
-        robot: Robot,
-        frame: str,
-        mode: str = "position",
-        *,
-        axes: Sequence[int] | None = None,
-        singular_threshold: float = 0.02,
-        max_damping: float = 0.02,
-        posture: npt.ArrayLike | None = None,
-        posture_gain: float = 5.0,
+        self, robot: Robot, frame: str, mode: str = "position", options: TaskOptions | None = None
     ) -> None:
         if mode not in TASK_MODES:
             raise ConfigurationError(f"mode must be one of {TASK_MODES}, got {mode!r}")
+        opts = TaskOptions() if options is None else options
         self.robot = robot
         self.mode = mode
         self.frame = frame
         self.frame_id = robot.frame_id(frame)
         if mode == "pose":
-            if axes is not None:
+            if opts.axes is not None:
                 raise ConfigurationError("axes are for mode='position'; pose mode uses all six")
             rows = np.arange(6)
         else:
-            chosen = (0, 1, 2) if axes is None else tuple(int(a) for a in axes)
-            if not chosen or len(set(chosen)) != len(chosen) or not set(chosen) <= {0, 1, 2}:
-                raise ConfigurationError(f"axes must be distinct indices among 0, 1, 2, got {axes}")
-            rows = np.array(chosen)
+            rows = np.array((0, 1, 2) if opts.axes is None else opts.axes)
         self.rows = np.ascontiguousarray(rows, dtype=np.int64)
         self.dim = int(rows.size)
-        for name, value in (
-            ("singular_threshold", singular_threshold),
-            ("max_damping", max_damping),
-            ("posture_gain", posture_gain),
-        ):
-            if not np.isfinite(value) or value <= 0:
-                raise ConfigurationError(f"{name} must be finite and > 0, got {value!r}")
-        self.singular_threshold = float(singular_threshold)
-        self.max_damping = float(max_damping)
-        self.posture_gain = float(posture_gain)
+        self.options = opts
+        self.singular_threshold = opts.singular_threshold
+        self.max_damping = opts.max_damping
+        self.posture_gain = opts.posture_gain
         self.redundant = robot.nv > self.dim
         self._posture_given = (
-            None if posture is None else np.array(as_vector(posture, robot.nq, "posture"))
+            None if opts.posture is None else np.array(as_vector(opts.posture, robot.nq, "posture"))
         )
         self.posture: np.ndarray | None = None
         self._model = robot.model

@@ -18,9 +18,8 @@ from typing import Any
 import numpy as np
 
 from smc_pin.campaign import Episode, EpisodeSetup, run_episode
-from smc_pin.controllers import CartesianSMC, Controller, JointSMC, StateEstimator, StateObserver
-from smc_pin.controllers.cartesian_smc import task_space_gains
-from smc_pin.controllers.gains import auto_joint_gains
+from smc_pin.controllers import AutoGains, CartesianSMC, Controller, JointSMC, StateEstimator
+from smc_pin.controllers.gains import posture_gain
 from smc_pin.regressor import Regressor
 
 __all__ = [
@@ -49,11 +48,6 @@ TRIAL_COLUMNS = (
 )
 
 
-def posture_gain(control_dt: float) -> float:
-    """`CartesianSMC.auto`'s null-space gain `min(5, 0.005 / T)` [1/s]."""
-    return min(5.0, 0.005 / float(control_dt))
-
-
 def trial_gains(
     regressor: Regressor,
     control_dt: float,
@@ -63,38 +57,24 @@ def trial_gains(
     sensor: Any,
     cartesian: bool,
     actuator: Any = None,
-) -> dict[str, Any]:
-    """`auto`'s constructor arguments scaled by `factors` (missing factors are 1).
+) -> AutoGains:
+    """`auto`'s gains scaled by `factors` (missing factors are 1): `AutoGains.scaled`.
 
     With an `actuator` the gains are `auto`'s rate-aware ones (per-joint Λ and K_d, the torque
-    state; in task space `task_space_gains`), and `torque_bandwidth` and
-    `max_reaching_velocity` may be scaled too.
+    state; in task space `AutoGains.for_task_space`), and `torque_bandwidth` and
+    `max_reaching_velocity` may be scaled too. The trial's controller is
+    `JointSMC.from_auto_gains(regressor, gains)` (`CartesianSMC.from_auto_gains`), and the
+    study's best_gains.toml holds these gains exactly.
 
     Returns:
-        The arguments of `JointSMC` (with `cartesian`, of `CartesianSMC` less frame and mode),
-        the `estimator` included (its bandwidth scaled by `observer_bandwidth`).
+        The gains, their observer included (its bandwidth scaled by `observer_bandwidth`);
+        with `cartesian`, made fit for the task space, the posture gain scaled last.
     """
-    f = {k: float(v) for k, v in factors.items()}
-    gains = auto_joint_gains(regressor, control_dt, q_ref=q_ref, sensor=sensor, actuator=actuator)
-    for knob in ("torque_bandwidth", "max_reaching_velocity"):
-        if gains.get(knob) is not None:
-            gains[knob] = gains[knob] * f.get(knob, 1.0)
-    gains["Lambda"] = gains["Lambda"] * f.get("Lambda", 1.0)
-    gains["Kd"] = gains["Kd"] * f.get("Kd_scale", 1.0)
-    gains["boundary_layer"] = gains["boundary_layer"] * f.get("boundary_layer", 1.0)
-    gains["layer_bandwidth"] = gains["layer_bandwidth"] * f.get("layer_bandwidth", 1.0)
-    gains["Gamma"] = np.asarray(gains["Gamma"]) * f.get("Gamma_scale", 1.0)
-    gains["eta0"] = np.asarray(gains["eta0"]) * f.get("eta0_scale", 1.0)
-    observer = gains.get("estimator")
-    factor = f.get("observer_bandwidth", 1.0)
-    if isinstance(observer, StateObserver) and factor != 1.0:
-        gains["estimator"] = StateObserver(
-            regressor.robot, observer.control_dt, observer.bandwidth * factor,
-            observer.delay_periods,
-        )  # fmt: skip
+    design = AutoGains.design(regressor, control_dt, q_ref=q_ref, sensor=sensor, actuator=actuator)
+    joint_factors = {k: v for k, v in factors.items() if k != "posture_gain"}
+    gains = design.scaled(joint_factors)
     if cartesian:
-        gains = task_space_gains(gains, regressor.robot, actuator)
-        gains["posture_gain"] = posture_gain(control_dt) * f.get("posture_gain", 1.0)
+        gains = gains.for_task_space().scaled({"posture_gain": factors.get("posture_gain", 1.0)})
     return gains
 
 
@@ -118,8 +98,8 @@ class TrialController:
         )  # fmt: skip
         if cartesian:
             frame = setup.robot.end_effector_frame
-            return CartesianSMC(setup.regressor, frame, "pose", **gains), None
-        return JointSMC(setup.regressor, **gains), None
+            return CartesianSMC.from_auto_gains(setup.regressor, frame, "pose", gains), None
+        return JointSMC.from_auto_gains(setup.regressor, gains), None
 
 
 def run_trial_episode(ep: Episode, factors: Mapping[str, float]) -> dict[str, Any]:

@@ -569,9 +569,13 @@ def tune(
 def _write_best_gains(
     folder: Path, spec: TuningSpec, factors: dict[str, float], number: int | None
 ) -> None:
-    """best_gains.toml: the picked gains (or auto's) for the spec's robot, sensing and delay."""
+    """best_gains.toml: the picked gains (or auto's) for the spec's robot, sensing and drive.
+
+    The gains of the trials' own controllers (`trial_gains`, the spec's actuator included):
+    `JointSMC.from_gains` / `CartesianSMC.from_gains` rebuild the controller the trial ran.
+    """
     from smc_pin.campaign import nominal_regressor, nominal_robot, robot_fingerprint
-    from smc_pin.sensing import SensorModel
+    from smc_pin.sensing import ActuatorModel, SensorModel
 
     sha = robot_fingerprint(spec.robot)
     robot = nominal_robot(spec.robot, sha)
@@ -580,24 +584,17 @@ def _write_best_gains(
     sensor = SensorModel.realistic() if "realistic" in camp.sensing else SensorModel()
     cartesian = camp.space == "cartesian"
     gains = trial_gains(
-        reg, camp.control_dt, factors, q_ref=robot.home(), sensor=sensor, cartesian=cartesian
-    )
-    estimator = gains.pop("estimator")
-    observer = (
-        None
-        if estimator is None
-        else {"bandwidth": estimator.bandwidth, "delay_periods": estimator.delay_periods}
-    )
+        reg, camp.control_dt, factors, q_ref=robot.home(), sensor=sensor, cartesian=cartesian,
+        actuator=ActuatorModel.named(camp.actuator),
+    )  # fmt: skip
     task = {"frame": robot.end_effector_frame, "mode": "pose"} if cartesian else None
     picked = {"trial": number} if number is not None else {"kept": "auto"}
     notes = {"spec": spec.name, **picked, **{f"factor_{k}": v for k, v in factors.items()}}
+    kind = "CartesianSMC" if cartesian else "JointSMC"
     write_gains(
         folder / "best_gains.toml",
-        GainsFile(
-            "CartesianSMC" if cartesian else "JointSMC",
-            reg.n_params, camp.control_dt, gains, observer, task, notes,
-        ),
-    )  # fmt: skip
+        GainsFile(kind, reg.n_params, gains, task, notes, reg.describe()),
+    )
 
 
 def _importances(study: Any) -> dict[str, float]:
