@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import ipaddress
 import json
 import math
@@ -101,6 +102,7 @@ def comparable(df: pd.DataFrame) -> pd.DataFrame:
         (lambda s: s["campaign"].update(robots=["no_such_arm"]), ["robots", "no_such_arm", "ur5"]),
         (lambda s: s["campaign"].update(plants=["gazebo"]), ["plants", "mujoco"]),
         (lambda s: s["campaign"].update(actuator="kuka"), ["actuator", "franka", "none"]),
+        (lambda s: s["campaign"].update(actuator="franka"), ["franka", "ur5", "nv = 6"]),
         (lambda s: s["campaign"].update(friction_model="lugre"), ["friction_model", "sign"]),
         (
             lambda s: (
@@ -555,8 +557,9 @@ def test_a_controller_failure_is_the_laws() -> None:
         limit = _torque_limit(arm_controller(name, robot, robot.home()))
         assert np.array_equal(limit, robot.effort_limit)
 
-    spec = CampaignSpec.from_dict(tiny(episodes=1, controllers=["smc"], actuator="franka"))
-    row = run_episode(episodes_of(spec)[0])  # franka's 7 joint limits on the 6-joint ur5
+    spec = CampaignSpec.from_dict(tiny(episodes=1, controllers=["smc"]))
+    # franka's 7 joint limits on the 6-joint ur5 (the spec refuses it; an episode made by hand)
+    row = run_episode(dataclasses.replace(episodes_of(spec)[0], actuator="franka"))
     assert row["status"] == "failed" and row["failure_kind"] == "controller"
     assert is_infrastructure_error(_killed("k"))
     assert is_infrastructure_error(MemoryError()) and not is_infrastructure_error(ValueError())

@@ -297,3 +297,33 @@ def test_the_progress_bar_starts_no_thread_inside_the_loop() -> None:
     ControlLoop(iface, JointSMC.auto(robot, 1e-3, q_ref=q0), reference, 0.1, soft_start=0.03,
                 stop_time=0.03, hold_time=0.02, preflight=False, **quiet).run()  # fmt: skip
     assert threads and not any("TMonitor" in names for names in threads)
+
+
+def test_franka_gives_the_scheduling_back_when_recovery_fails(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    from types import SimpleNamespace
+
+    import smc_pin.hardware.franka as franka
+    from smc_pin.hardware import FrankaInterface, HardwareError
+
+    class Robot:
+        def __init__(self, ip: str, config: Any) -> None:
+            pass
+
+        def automatic_error_recovery(self) -> None:
+            raise RuntimeError("reflex still active")
+
+        def read_once(self) -> Any:
+            raise RuntimeError("unreachable")
+
+    lib = SimpleNamespace(Robot=Robot, RealtimeConfig=SimpleNamespace(kEnforce=1, kIgnore=0))
+    monkeypatch.setattr(franka, "_import_pylibfranka", lambda: lib)
+    policy = ("SCHED_OTHER", 0)
+    monkeypatch.setattr(franka, "_scheduling", lambda: policy)
+    restored: list[Any] = []
+    monkeypatch.setattr(franka, "_restore_scheduling", restored.append)
+    iface = FrankaInterface("127.0.0.1", realtime="ignore", recover=True)
+    with pytest.raises(HardwareError, match="automatic error recovery failed"):
+        iface.__enter__()
+    assert restored == [policy] and not iface.connected

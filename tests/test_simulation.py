@@ -765,3 +765,27 @@ def test_chattering_index_of_known_signals():
     np.testing.assert_allclose(index[2], 12.0, rtol=1e-3)
     with pytest.raises(InputError):
         chattering_index(t[:1], np.zeros((1, 2)))
+
+
+def test_simulate_takes_a_checked_setup():
+    from smc_pin.plants import PinocchioPlant
+    from smc_pin.sensing import SensorModel
+    from smc_pin.simulation import SimulationSetup
+    from smc_pin.trajectories import PaperTrajectory
+
+    robot = cached_robot("su_leung_2link")
+    ctrl = JointSMC(PaperRegressor(robot), 4.0, 8.0, (0.2, 0.15, 0.1), (0.8, 0.2, 0.2), 0.05)
+    q0 = np.radians([80.0, 70.0])
+    kwargs = {"q0": q0, "sensor": SensorModel(position_resolution=1e-5), "progress": False}
+    by_keywords = simulate(robot, ctrl, PaperTrajectory(), 0.2, **kwargs)
+    setup = SimulationSetup.build(robot, ctrl, PaperTrajectory(), 0.2, **kwargs)
+    assert isinstance(setup.plant, PinocchioPlant) and setup.n_steps == 200
+    by_setup = simulate(setup)
+    for name in ("q", "u", "u_command", "eta"):
+        np.testing.assert_array_equal(getattr(by_setup, name), getattr(by_keywords, name))
+    with pytest.raises(ConfigurationError, match="sensor must be a SensorModel"):
+        SimulationSetup(PinocchioPlant(robot), ctrl, PaperTrajectory(), 0.2, sensor="exact")
+    with pytest.raises(ConfigurationError, match="integrator"):
+        SimulationSetup.build(PinocchioPlant(robot), ctrl, PaperTrajectory(), 0.2, integrator="x")
+    with pytest.raises(TypeError, match="alone"):
+        simulate(setup, ctrl)

@@ -432,3 +432,70 @@ def test_best_gains_of_a_study_with_a_drive_rebuild_the_tuned_controller(client,
     assert again.episodes == picked.episodes and again.failed == picked.failed == 0
     for name in ("p50_rms", "p95_rms", "mean_rms", "max_rms", "max_torque_rate"):
         assert getattr(again, name) == pytest.approx(getattr(picked, name), rel=1e-9), name
+
+
+def _recorded_bars(monkeypatch):
+    import smc_pin.tuning.study as study_module
+
+    closed: list[bool] = []
+    made = study_module.progress_bar
+
+    def bar(**kwargs):
+        made_bar = made(**kwargs)
+        close = made_bar.close
+
+        def recorded_close():
+            closed.append(True)
+            close()
+
+        made_bar.close = recorded_close
+        return made_bar
+
+    monkeypatch.setattr(study_module, "progress_bar", bar)
+    return study_module, closed
+
+
+def test_a_study_whose_every_task_fails_ends_and_closes_its_bar(client, tmp_path, monkeypatch):
+    import threading
+
+    study_module, closed = _recorded_bars(monkeypatch)
+
+    def broken(episodes, factors):
+        raise RuntimeError("the plant cannot be built")
+
+    monkeypatch.setattr(study_module, "run_trial_batch", broken)
+    outcome: list[BaseException | None] = []
+
+    def run() -> None:
+        try:
+            tune(_spec(), 2, tmp_path, client=client, progress=False, log=None)
+        except BaseException as exc:  # the held-out check's tasks fail too
+            outcome.append(exc)
+        else:
+            outcome.append(None)
+
+    worker = threading.Thread(target=run, daemon=True)
+    worker.start()
+    worker.join(180)
+    assert not worker.is_alive(), "tune did not end when every task failed"
+    assert isinstance(outcome[0], ConfigurationError) and "task raised" in str(outcome[0])
+    trials = _trials(tmp_path)
+    assert len(trials) == 2 and all(t["state"] == "FAIL" for t in trials)
+    assert closed  # the bar is closed on this path too
+
+
+def test_the_progress_bar_is_closed_when_a_round_raises(client, tmp_path, monkeypatch):
+    study_module, closed = _recorded_bars(monkeypatch)
+
+    def interrupted(*args):
+        raise RuntimeError("interrupted")
+
+    monkeypatch.setattr(study_module, "_evaluate", interrupted)
+    with pytest.raises(RuntimeError, match="interrupted"):
+        tune(_spec(), 2, tmp_path, client=client, progress=False, log=None)
+    assert closed
+    import optuna
+
+    study = optuna.load_study(study_name="tiny", storage=f"sqlite:///{tmp_path / 'study.db'}")
+    states = {t.state for t in study.trials}
+    assert states == {optuna.trial.TrialState.FAIL}  # asked, never told: failed

@@ -180,6 +180,7 @@ class CampaignSpec:
             raise ConfigurationError(
                 f"campaign.actuator must be one of {ACTUATORS}, got {actuator!r}"
             )
+        _check_actuator(actuator, robots)
         friction_model = camp.get("friction_model", "sign")
         if friction_model not in FRICTION_MODELS:
             raise ConfigurationError(
@@ -285,6 +286,33 @@ def _robots(values: Any) -> tuple[str, ...]:
         except RobotLoadError as exc:
             raise ConfigurationError(f"campaign.robots: {value!r}: {exc}") from None
     return tuple(values)
+
+
+def _check_actuator(actuator: str, robots: tuple[str, ...]) -> None:
+    """Raise unless the drive `actuator` fits every robot (a Franka drive has 7 joints).
+
+    Raises:
+        ConfigurationError: a robot with another number of joints than the drive's limits.
+    """
+    import warnings
+
+    from smc_pin.robot import load_robot
+    from smc_pin.sensing import ActuatorModel
+
+    drive = ActuatorModel.named(actuator)
+    if drive is None:
+        return
+    for name in robots:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            nv = load_robot(name, load_geometry=False).nv
+        try:
+            drive.effort_vector(nv)
+            drive.rate_vector(nv)
+        except ConfigurationError as exc:
+            raise ConfigurationError(
+                f"campaign.actuator {actuator!r} does not fit robot {name!r}: {exc}"
+            ) from None
 
 
 def _range(value: Any, key: str) -> tuple[Any, Any]:

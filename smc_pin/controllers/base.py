@@ -7,7 +7,7 @@ A controller is called once per control period with the measured state, a refere
 from __future__ import annotations
 
 import abc
-from typing import Any
+from typing import Any, Generic, TypeVar, overload
 
 import numpy as np
 import numpy.typing as npt
@@ -15,7 +15,9 @@ import numpy.typing as npt
 from smc_pin.controllers.task_space import TaskSpace
 from smc_pin.robot import Robot
 
-__all__ = ["Controller", "JointController", "TaskController"]
+__all__ = ["Controller", "JointController", "TaskAttribute", "TaskController"]
+
+T = TypeVar("T")
 
 
 class Controller(abc.ABC):
@@ -111,6 +113,30 @@ class JointController(Controller):
             a_d: desired acceleration `(nv,)` [rad/s²].
             dt: the control period [s]; adaptive controllers integrate their laws over it.
         """
+
+
+class TaskAttribute(Generic[T]):
+    """A read-only attribute of a task controller that is its `TaskSpace`'s of the same name.
+
+    `damping: TaskAttribute[float] = TaskAttribute("The damping λ ...")` reads
+    `controller.task.damping`; the text is the attribute's documentation.
+    """
+
+    def __init__(self, doc: str) -> None:
+        self.__doc__ = doc
+        self.name = ""
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name = name
+
+    @overload
+    def __get__(self, obj: None, owner: type | None = None) -> TaskAttribute[T]: ...
+
+    @overload
+    def __get__(self, obj: TaskController, owner: type | None = None) -> T: ...
+
+    def __get__(self, obj: TaskController | None, owner: type | None = None) -> Any:
+        return self if obj is None else getattr(obj.task, self.name)
 
 
 class TaskController(Controller):

@@ -25,7 +25,7 @@ import pinocchio as pin
 
 from smc_pin._jit import jit
 from smc_pin._validation import as_gain_matrix, as_vector, check_dt
-from smc_pin.controllers.base import TaskController
+from smc_pin.controllers.base import TaskAttribute, TaskController
 from smc_pin.controllers.estimator import StateEstimator, lead_task_reference
 from smc_pin.controllers.gains import AutoGains, SensorSpec, posture_gain
 from smc_pin.controllers.gains_file import read_gains
@@ -225,41 +225,22 @@ class CartesianSMC(SlidingModeController, TaskController):
         task = file.task or {}
         return cls.from_auto_gains(regressor, str(task["frame"]), str(task["mode"]), file.gains)
 
-    # --- state -----------------------------------------------------------------------------
-    @property
-    def mode(self) -> str:
-        """`"position"` or `"pose"`."""
-        return self.task.mode
-
-    @property
-    def redundant(self) -> bool:
-        """Whether nv exceeds the task dimension (a null-space posture is held)."""
-        return self.task.redundant
-
-    @property
-    def damping(self) -> float:
-        """The damping λ of `J⁺` at the last step (0 away from singularities)."""
-        return self.task.damping
-
-    @property
-    def sigma_min(self) -> float:
-        """The smallest singular value of `J` at the last step."""
-        return self.task.sigma_min
-
-    @property
-    def singular_threshold(self) -> float:
-        """ε: damping starts when `sigma_min` is below it."""
-        return self.task.singular_threshold
-
-    @property
-    def max_damping(self) -> float:
-        """λ_max, the damping at a singularity."""
-        return self.task.max_damping
-
-    @property
-    def posture_gain(self) -> float:
-        """k_n [1/s]."""
-        return self.task.posture_gain
+    # --- state: the task's (`TaskSpace`) ------------------------------------------------
+    mode: TaskAttribute[str] = TaskAttribute('`"position"` or `"pose"`.')
+    redundant: TaskAttribute[bool] = TaskAttribute(
+        "Whether nv exceeds the task dimension (a null-space posture is held)."
+    )
+    damping: TaskAttribute[float] = TaskAttribute(
+        "The damping λ of `J⁺` at the last step (0 away from singularities)."
+    )
+    sigma_min: TaskAttribute[float] = TaskAttribute(
+        "The smallest singular value of `J` at the last step."
+    )
+    singular_threshold: TaskAttribute[float] = TaskAttribute(
+        "ε: damping starts when `sigma_min` is below it."
+    )
+    max_damping: TaskAttribute[float] = TaskAttribute("λ_max, the damping at a singularity.")
+    posture_gain: TaskAttribute[float] = TaskAttribute("k_n [1/s].")
 
     @property
     def posture_error(self) -> np.ndarray:
@@ -378,7 +359,7 @@ def _cartesian_reference(
         return 3 + bad_target  # 4: not finite, 5: not a rotation
     k, nv = J.shape
     error, xdot_err, x_r = task_rows[0], task_rows[1], task_rows[2]
-    v_r, a_r, s = refs[0], refs[1], refs[2]
+    v_r = refs[0]
     _task_error(placement, target, rows, pose, error)  # x̃ = x − x_d
     for i in range(k):
         acc = 0.0
@@ -406,6 +387,31 @@ def _cartesian_reference(
             for c in range(nv):
                 acc += null[j, c] * posture_error[c]
             v_r[j] -= gain * acc
+    _acceleration_reference(v, xd_ddot, dJ, Lambda, consts, redundant, task_rows, pinv, null, refs)
+    return -1
+
+
+@jit
+def _acceleration_reference(
+    v: np.ndarray,
+    xd_ddot: np.ndarray,
+    dJ: np.ndarray,
+    Lambda: np.ndarray,
+    consts: np.ndarray,
+    redundant: bool,
+    task_rows: np.ndarray,
+    pinv: np.ndarray,
+    null: np.ndarray,
+    refs: np.ndarray,
+) -> None:
+    """Eqs. (35)–(36): `q̈_r = J⁺ (ẍ_d − Λ ẋ̃ − J̇ q̇_r) [− k_n N q̇]` and `s = q̇ − q̇_r`.
+
+    `task_rows[1]` holds ẋ̃, `task_rows[2]` is scratch; `refs (3, nv)` holds q̇_r and receives
+    q̈_r and s.
+    """
+    k, nv = dJ.shape
+    xdot_err, x_r = task_rows[1], task_rows[2]
+    v_r, a_r, s = refs[0], refs[1], refs[2]
     for i in range(k):  # ẍ_d − Λ ẋ̃ − J̇ q̇_r
         acc = 0.0
         for c in range(k):
@@ -422,7 +428,6 @@ def _cartesian_reference(
                 acc -= consts[_POSTURE_GAIN] * null[j, c] * v[c]
         a_r[j] = acc
         s[j] = v[j] - v_r[j]  # (36) s = q̇ − q̇_r
-    return -1
 
 
 _EPS, _LAM_MAX, _POSTURE_GAIN = range(3)

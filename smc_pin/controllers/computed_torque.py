@@ -66,11 +66,6 @@ class ComputedTorque(DrivenController, JointController):
         """q̃ = q ⊖ q_d `(nv,)` [rad] of the last step."""
         return np.array(self._ref.q_error)
 
-    def reset(self) -> None:
-        """Forget the last errors; back to the torque given to `hold`."""
-        self._ref.reset()
-        self._reset_drive()
-
     def step(
         self,
         q: npt.ArrayLike,
@@ -87,3 +82,8 @@ class ComputedTorque(DrivenController, JointController):
         tau = np.array(pin.rnea(self.robot.model, self._data, qa, va, self._a))
         self._drive_torque(tau, dt, lambda: bias_torque(self.robot, self._data, qa, va))
         return tau
+
+    def reset(self) -> None:
+        """Forget the last errors; back to the torque given to `hold`."""
+        self._ref.reset()
+        self._reset_drive()

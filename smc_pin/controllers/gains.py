@@ -537,8 +537,7 @@ class AutoGains:
     ) -> AutoGains:
         """Every gain from the model, the control period `T` [s], the sensor and the drive.
 
-        The reasoning is in docs/gains.md. In short, with the rates capped at their 1 kHz
-        values:
+        The reasoning is in docs/gains.md. In short, the rates capped at their 1 kHz values:
 
         - `Λ = λ I`, `λ = min(100, 0.1 / T)` [1/s];
         - `K_d = k M(q)` (inertia-scaled, the model's inertia at the current configuration),
@@ -564,8 +563,8 @@ class AutoGains:
         error found at the first step closed by a `ReachingGovernor` (`REACHING_BANDWIDTH`).
 
         Raises:
-            ConfigurationError: a sensor or actuator of the wrong kind, or no rate-aware
-                design that fits the drive (`rate_aware_design`).
+            ConfigurationError: a sensor or drive of the wrong kind, or no rate-aware design
+                that fits the drive (`rate_aware_design`).
         """
         dt = float(control_dt)
         robot = regressor.robot

@@ -16,6 +16,7 @@ from smc_pin.hardware.loop import (
     LoopTiming,
     StopReport,
 )
+from smc_pin.hardware.phases import RobotIO
 from smc_pin.hardware.preflight import PlanCheck, PreflightError, check_plan
 from smc_pin.hardware.reference import MoveTo, StartedReference, TabulatedReference, time_warp
 from smc_pin.hardware.safety import (
@@ -24,6 +25,7 @@ from smc_pin.hardware.safety import (
     SafetyLimits,
     SafetyViolationError,
 )
+from smc_pin.hardware.settings import PreflightSpec, RealtimeSpec, RunPhases
 from smc_pin.hardware.sim import PACES, SimInterface
 
 __all__ = [
@@ -41,7 +43,11 @@ __all__ = [
     "MoveTo",
     "PlanCheck",
     "PreflightError",
+    "PreflightSpec",
+    "RealtimeSpec",
+    "RobotIO",
     "RobotInterface",
+    "RunPhases",
     "SafetyLayer",
     "SafetyLimits",
     "SafetyViolationError",

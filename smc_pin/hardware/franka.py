@@ -226,6 +226,7 @@ class FrankaInterface:
             except Exception as exc:
                 error = self._error("automatic error recovery failed", exc)
                 self._robot = None
+                _restore_scheduling(self._policy)  # libfranka raised it: give it back
                 raise error from exc
         self._torques = lib.Torques
         return self

@@ -25,13 +25,14 @@ robot: `write()`; log). There is no sleep anywhere. The loop
 
 from __future__ import annotations
 
+import contextlib
+import dataclasses
 import gc
 import math
 import os
 import signal
 import threading
-import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import FrameType
@@ -46,12 +47,8 @@ from smc_pin.controllers import Controller, JointController, TaskController
 from smc_pin.controllers.estimator import StateEstimator
 from smc_pin.errors import ConfigurationError
 from smc_pin.hardware.interface import JointState, RobotInterface
-from smc_pin.hardware.preflight import (
-    DEFAULT_MAX_ACCELERATION,
-    DEFAULT_PAYLOAD,
-    PlanCheck,
-    check_plan,
-)
+from smc_pin.hardware.phases import RAMP, TRACK, RobotIO, _AppliedTorque, _RobotStages
+from smc_pin.hardware.preflight import PlanCheck, check_plan
 from smc_pin.hardware.reference import StartedReference, TabulatedReference, time_warp
 from smc_pin.hardware.safety import (
     TORQUE_RATE_MARGIN,
@@ -59,8 +56,9 @@ from smc_pin.hardware.safety import (
     SafetyLimits,
     SafetyViolationError,
 )
+from smc_pin.hardware.settings import PreflightSpec, RealtimeSpec, RunPhases
 from smc_pin.simulation import SimulationResult
-from smc_pin.simulation.loop import ControlCycle, CycleStages
+from smc_pin.simulation.loop import ControlCycle
 
 __all__ = [
     "HISTOGRAM_EDGES_US",
@@ -78,7 +76,17 @@ STOP_KINDS = ("completed", "not_at_rest", "violation", "sigint", "exception", "i
 HISTOGRAM_EDGES_US = np.geomspace(1.0, 1e5, 101)
 """Bin edges [µs] of the compute-time histogram in timing.npz (1 µs to 100 ms, log spaced)."""
 
-_TRACK, _RAMP = 0, 1
+_TRACK, _RAMP = TRACK, RAMP
+
+#: `ControlLoop`'s settings by their names (its keyword arguments): the record, its field
+_SETTINGS: dict[str, tuple[str, str]] = {
+    **{name: ("phases", name) for name in
+       ("soft_start", "stop_time", "hold_time", "rest_speed", "rest_timeout")},
+    **{name: ("checks", name) for name in ("max_acceleration", "payload", "start_envelope")},
+    **{name: ("realtime", name) for name in
+       ("cpu", "fifo_priority", "handle_sigint", "progress")},
+    "realtime_setup": ("realtime", "enabled"),
+}  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -374,50 +382,52 @@ class _suppressed:  # noqa: N801 - a tiny contextlib.suppress(OSError) without t
         return exc_type is not None and issubclass(exc_type, OSError)
 
 
-class _AppliedTorque(StateEstimator):
-    """The controller's own estimator, told by the loop instead of by the controller.
+def _settings(
+    phases: RunPhases, checks: PreflightSpec, realtime: RealtimeSpec, given: dict[str, Any]
+) -> tuple[RunPhases, PreflightSpec, RealtimeSpec]:
+    """The records with the settings given by name (`_SETTINGS`) put in.
 
-    The controller calls `update` and `commanded` as it always does; `commanded` is dropped
-    here, and the loop calls `told(tau)` with the torque the joint actually receives (after
-    the safety layer, the robot's gravity added back), once per robot tick.
+    Raises:
+        TypeError: a name that is not a setting (as Python says it).
     """
+    parts: dict[str, dict[str, Any]] = {"phases": {}, "checks": {}, "realtime": {}}
+    for name, value in given.items():
+        if name not in _SETTINGS:
+            raise TypeError(f"ControlLoop() got an unexpected keyword argument {name!r}")
+        record, key = _SETTINGS[name]
+        parts[record][key] = value
+    return (
+        dataclasses.replace(phases, **parts["phases"]),
+        dataclasses.replace(checks, **parts["checks"]),
+        dataclasses.replace(realtime, **parts["realtime"]),
+    )
 
-    def __init__(self, inner: StateEstimator) -> None:
-        self.inner = inner
-        self.nq, self.nv = inner.nq, inner.nv
 
-    @property
-    def lead(self) -> float:
-        return self.inner.lead
+@contextlib.contextmanager
+def _told_by_the_loop(ctrl: Controller) -> Iterator[None]:
+    """The controller's own estimator wrapped (`_AppliedTorque`) for the run, then put back."""
+    estimator = getattr(ctrl, "estimator", None)
+    if not isinstance(estimator, StateEstimator):
+        yield
+        return
+    setattr(ctrl, "estimator", _AppliedTorque(estimator))  # noqa: B010 - its own slot
+    try:
+        yield
+    finally:
+        setattr(ctrl, "estimator", estimator)  # noqa: B010
 
-    def reset(self) -> None:
-        self.inner.reset()
 
-    def update(self, q: Any, v: Any) -> tuple[np.ndarray, np.ndarray]:
-        return self.inner.update(q, v)
+@dataclass
+class _Outcome:
+    """How the run is going, then how it went (`ControlLoop.run`'s steps fill it in)."""
 
-    def commanded(self, u: Any) -> None:
-        """Dropped: the loop tells the applied torque (`told`)."""
-
-    def hold(self, u0: Any) -> None:
-        """The start torque: the inner estimator's (the torque acting before the first)."""
-        self.inner.hold(u0)
-
-    def sync(self, tau: Any) -> None:
-        """The torque the joint received for the last command: the inner estimator's."""
-        self.inner.sync(tau)
-
-    def told(self, tau: np.ndarray) -> None:
-        self.inner.commanded(tau)
-
-    def __getattr__(self, name: str) -> Any:
-        """Everything else is the inner estimator's (`disturbance`, `estimate`, ...).
-
-        A law that reads its estimator sees the one it was built with.
-        """
-        if name == "inner":  # not set yet (copy, pickle): no recursion
-            raise AttributeError(name)
-        return getattr(self.inner, name)
+    limits: SafetyLimits
+    kind: str = "completed"
+    reason: str = "the duration ran out"
+    t_event: float = 0.0
+    ramped: bool = False
+    plan: PlanCheck | None = None
+    stages: _RobotStages | None = None
 
 
 class ControlLoop:
@@ -435,32 +445,22 @@ class ControlLoop:
             the ramp-down.
         safety: the limits; default `SafetyLimits.for_robot(controller.robot)` with the
             interface's torque rate limit less `TORQUE_RATE_MARGIN`.
-        soft_start: the reference's soft start [s] (zero velocity at the start).
-        stop_time: the smooth stop at the end of the motion [s] (the reference comes to rest
-            at `duration`, zero velocity and acceleration); 0: none (a `MoveTo` ends at rest by
-            itself and gets none).
-        hold_time: after the motion, the controller holds the rested reference this long [s]
-            before the run completes.
-        rest_speed: the run completes once every joint is slower than this [rad/s] after the
-            hold (the hold goes on, at most `rest_timeout` [s] more, until it is).
-        rest_timeout: see `rest_speed` [s].
-        start_envelope: if given, the position envelope is also cut to the measured start
-            `± start_envelope` [rad] (`SafetyLimits.with_envelope_around`).
-        preflight: check the whole plan before the first torque (`check_plan`; joint-space
-            references).
-        max_acceleration: the pre-flight's acceleration bound, scalar or `(nv,)` [rad/s²].
-        payload: the pre-flight's payload margin [kg].
-        realtime_setup: pin the loop to a CPU and ask for `SCHED_FIFO` (the gc is frozen
-            always); what was and was not possible is in `info["realtime"]`.
-        cpu: the CPU to pin to (default: the highest allowed).
-        fifo_priority: the `SCHED_FIFO` priority (1–99).
-        handle_sigint: turn Ctrl-C into a clean ramp-down (main thread only).
-        progress: show a progress bar (updated every 250 cycles).
+        phases: the soft start, the smooth stop, the hold and when the arm is at rest
+            (`RunPhases`).
+        preflight: check the whole plan before the first torque (`check_plan`): True, False,
+            or a `PreflightSpec` (its bounds and the start envelope).
+        realtime: the CPU, `SCHED_FIFO`, Ctrl-C and the progress bar (`RealtimeSpec`).
         info: free-form description stored in the log.
+        **settings: any field of `RunPhases` (`soft_start`, `stop_time`, `hold_time`,
+            `rest_speed`, `rest_timeout`), of `PreflightSpec` (`max_acceleration`,
+            `payload`, `start_envelope`) or of `RealtimeSpec` (`cpu`, `fifo_priority`,
+            `handle_sigint`, `progress`; `realtime_setup` for its `enabled`) by its name, as
+            the loop has always taken them; they win over the records'.
 
     Raises:
         ConfigurationError: a non-positive duration, a stop that overlaps the soft start,
-            safety limits of another size, or a safety torque rate too close to the robot's.
+            safety limits of another size, a safety torque rate too close to the robot's, or
+            an unknown setting.
     """
 
     def __init__(
@@ -471,28 +471,41 @@ class ControlLoop:
         duration: float,
         *,
         safety: SafetyLimits | None = None,
-        soft_start: float = 1.0,
-        stop_time: float = 1.0,
-        hold_time: float = 0.5,
-        rest_speed: float = 0.02,
-        rest_timeout: float = 2.0,
-        start_envelope: float | None = None,
-        preflight: bool = True,
-        max_acceleration: float | Any = DEFAULT_MAX_ACCELERATION,
-        payload: float = DEFAULT_PAYLOAD,
-        realtime_setup: bool = True,
-        cpu: int | None = None,
-        fifo_priority: int = 80,
-        handle_sigint: bool = True,
-        progress: bool = False,
+        phases: RunPhases | None = None,
+        preflight: bool | PreflightSpec = True,
+        realtime: RealtimeSpec | None = None,
         info: dict[str, Any] | None = None,
+        **settings: Any,
     ) -> None:
         self.interface = interface
         self.controller = controller
         self.reference = reference
         self.duration = check_dt(duration, "duration")
         self.period = check_dt(interface.control_period, "control_period")
-        robot_rate = float(interface.torque_rate_limit)
+        self.safety = self._limits(safety)
+        checks = preflight if isinstance(preflight, PreflightSpec) else PreflightSpec(preflight)
+        self.phases, self.checks, self.realtime = _settings(
+            phases or RunPhases(), checks, realtime or RealtimeSpec(), settings
+        )
+        # a MoveTo ends at rest by itself: no stop segment
+        stops = self.phases.stop_time > 0 and not hasattr(reference, "started_at")
+        self._end = self.duration if stops else None
+        time_warp(0.0, self.phases.soft_start, self._end, self.phases.stop_time)  # validates
+        p, c, r = self.phases, self.checks, self.realtime  # as the loop's attributes too
+        self.soft_start, self.stop_time, self.hold_time = p.soft_start, p.stop_time, p.hold_time
+        self.rest_speed, self.rest_timeout = p.rest_speed, p.rest_timeout
+        self.preflight, self.start_envelope = c.enabled, c.start_envelope
+        self.max_acceleration, self.payload = c.max_acceleration, c.payload
+        self.realtime_setup, self.cpu, self.fifo_priority = r.enabled, r.cpu, r.fifo_priority
+        self.handle_sigint, self.progress = r.handle_sigint, r.progress
+        self.info = dict(info or {})
+        self._model = controller.robot.model
+        self._data = self._model.createData()
+
+    def _limits(self, safety: SafetyLimits | None) -> SafetyLimits:
+        """The safety limits, the default's from the robot; checked against the robot's rate."""
+        controller = self.controller
+        robot_rate = float(self.interface.torque_rate_limit)
         if safety is None:
             rate = robot_rate - TORQUE_RATE_MARGIN if math.isfinite(robot_rate) else math.inf
             safety = SafetyLimits.for_robot(controller.robot, torque_rate=rate)
@@ -506,33 +519,19 @@ class ControlLoop:
                 f"safety torque_rate {safety.torque_rate} N·m/s must stay at least "
                 f"{TORQUE_RATE_MARGIN} below the robot's limit {robot_rate} N·m/s"
             )
-        self.safety = safety
-        self.soft_start = float(soft_start)
-        for name, value in (("stop_time", stop_time), ("hold_time", hold_time)):
-            if not (math.isfinite(value) and value >= 0):
-                raise ConfigurationError(f"{name} must be finite and >= 0 [s], got {value}")
-        if not rest_speed > 0 or not (math.isfinite(rest_timeout) and rest_timeout >= 0):
-            raise ConfigurationError(
-                f"rest_speed must be > 0 and rest_timeout >= 0, got {rest_speed}, {rest_timeout}"
-            )
-        self.stop_time, self.hold_time = float(stop_time), float(hold_time)
-        self.rest_speed, self.rest_timeout = float(rest_speed), float(rest_timeout)
-        # a MoveTo ends at rest by itself: no stop segment
-        stops = self.stop_time > 0 and not hasattr(reference, "started_at")
-        self._end = self.duration if stops else None
-        time_warp(0.0, self.soft_start, self._end, self.stop_time)  # validates the stop
-        if start_envelope is not None and not start_envelope > 0:
-            raise ConfigurationError(f"start_envelope must be > 0 [rad], got {start_envelope}")
-        self.start_envelope = start_envelope
-        self.preflight = bool(preflight)
-        self.max_acceleration = max_acceleration
-        self.payload = float(payload)
-        self.realtime_setup, self.cpu, self.fifo_priority = realtime_setup, cpu, fifo_priority
-        self.handle_sigint = handle_sigint
-        self.progress = progress
-        self.info = dict(info or {})
-        self._model = controller.robot.model
-        self._data = self._model.createData()
+        return safety
+
+    def ticks(self) -> tuple[int, int, int]:
+        """`(n_track, n_ramp, n_plan)`: ticks of the run.
+
+        The log's tracking ticks (at most), the last ticks (hold or ramp-down), and the
+        planned ones (motion and hold).
+        """
+        dt = self.period
+        n_ramp = max(1, round(self.safety.ramp_time / dt))
+        n_track = round((self.duration + self.hold_time + self.rest_timeout) / dt) + 1
+        n_plan = round((self.duration + self.hold_time) / dt) + 1
+        return n_track, n_ramp, n_plan
 
     def _gravity(self, q: np.ndarray) -> np.ndarray:
         return np.asarray(pin.computeGeneralizedGravity(self._model, self._data, q))
@@ -636,103 +635,117 @@ class ControlLoop:
                 robot is stopped first).
             HardwareError: the robot could not be reached (from the interface).
         """
-        ctrl, iface, dt = self.controller, self.interface, self.period
-        nq, nv = ctrl.nq, ctrl.nv
-        joint = isinstance(ctrl, JointController)
-        n_ramp = max(1, round(self.safety.ramp_time / dt))
-        n_track = round((self.duration + self.hold_time + self.rest_timeout) / dt) + 1
-        n_plan = round((self.duration + self.hold_time) / dt) + 1
+        ctrl, iface = self.controller, self.interface
+        n_track, n_ramp, _ = self.ticks()
         log = _Log(n_track + n_ramp, ctrl)
         self._warm_up()
+        joint = isinstance(ctrl, JointController)
         table = self._tabulate(n_track) if joint and ctrl.robot.vector_space else None
-        estimator = getattr(ctrl, "estimator", None)
-        applied = _AppliedTorque(estimator) if isinstance(estimator, StateEstimator) else None
         realtime = _Realtime(self.realtime_setup, self.cpu, self.fifo_priority)
-        plan: PlanCheck | None = None
-        limits = self.safety
-        stages: _RobotStages | None = None
-        kind, reason, t_event, ramped = "completed", "the duration ran out", 0.0, False
+        out = _Outcome(self.safety)
+        with contextlib.ExitStack() as stack:
+            stack.enter_context(_told_by_the_loop(ctrl))
+            sigint = stack.enter_context(_SigintFlag(self.handle_sigint))
+            stack.enter_context(iface)
+            first = self._connect(out, table)
+            with realtime:
+                self._cycles(out, log, table, first, sigint)
+            try:
+                iface.stop()
+            except Exception as exc:  # report it with the run rather than lose the log
+                out.reason = f"{out.reason}; stop() failed: {type(exc).__name__}: {exc}"
+        return self._result(out, log, realtime)
+
+    def _connect(self, out: _Outcome, table: TabulatedReference | None) -> JointState | None:
+        """The start: read it, cut the envelope, run the pre-flight, reset the controller.
+
+        Returns the state in hand when the interface has no `start_state` (then it is the
+        first tick's), else None (the first tick is read under the real-time setup).
+
+        Raises:
+            ConfigurationError: a state of another size than the controller's.
+            PreflightError: the plan breaks a limit.
+        """
+        ctrl, iface = self.controller, self.interface
+        start_state = getattr(iface, "start_state", None)
+        first = start_state() if callable(start_state) else iface.read()
+        if first.q.shape != (ctrl.nq,) or first.v.shape != (ctrl.nv,):
+            raise ConfigurationError(
+                f"the robot reports q {first.q.shape}, v {first.v.shape}; the controller "
+                f"expects ({ctrl.nq},), ({ctrl.nv},)"
+            )
+        if self.start_envelope is not None:
+            out.limits = out.limits.with_envelope_around(first.q, self.start_envelope)
+        if self.preflight and (
+            isinstance(ctrl, JointController) or getattr(ctrl, "task", None) is not None
+        ):
+            n_plan = self.ticks()[2]
+            out.plan = self._check(self._started(first.q, table), n_plan, first.q, True)
+        ctrl.reset()
+        return None if callable(start_state) else first
+
+    def _cycles(
+        self,
+        out: _Outcome,
+        log: _Log,
+        table: TabulatedReference | None,
+        first: JointState | None,
+        sigint: _SigintFlag,
+    ) -> None:
+        """Track, then the last ticks (the hold at rest, or the ramp-down); into `out`."""
+        state = self.interface.read() if first is None else first
+        layer = SafetyLayer(out.limits, self.period)
+        # the law, its estimator and the layer's rate limit all start from the torque the
+        # robot holds the arm with (`start_torque`)
+        joint_held, log.held = self.start_torque(state)
+        self.controller.hold(joint_held)
+        layer.reset(log.held)
+        io = RobotIO(self.interface, state)
+        stages = out.stages = _RobotStages(
+            self, io, self._started(state.q, table), layer, log, sigint
+        )
+        stages.last_told = joint_held
+        bar = stages.bar = progress_bar(
+            total=self.ticks()[2], desc="running", unit="cycle", disable=not self.progress
+        )
         try:
-            if applied is not None:
-                setattr(ctrl, "estimator", applied)  # noqa: B010 - the controller's own slot
-            with _SigintFlag(self.handle_sigint) as sigint, iface:
-                start_state = getattr(iface, "start_state", None)
-                first = start_state() if callable(start_state) else iface.read()
-                if first.q.shape != (nq,) or first.v.shape != (nv,):
-                    raise ConfigurationError(
-                        f"the robot reports q {first.q.shape}, v {first.v.shape}; the "
-                        f"controller expects ({nq},), ({nv},)"
-                    )
-                if self.start_envelope is not None:
-                    limits = limits.with_envelope_around(first.q, self.start_envelope)
-                if self.preflight and (joint or getattr(ctrl, "task", None) is not None):
-                    plan = self._check(self._started(first.q, table), n_plan, first.q, True)
-                ctrl.reset()
-                with realtime:
-                    state = iface.read() if callable(start_state) else first
-                    ref_fn = self._started(state.q, table)
-                    layer = SafetyLayer(limits, dt)
-                    # the law, its estimator and the layer's rate limit all start from the
-                    # torque the robot holds the arm with (`start_torque`)
-                    joint_held, log.held = self.start_torque(state)
-                    ctrl.hold(joint_held)
-                    layer.reset(log.held)
-                    stages = _RobotStages(
-                        self, iface, ctrl, ref_fn, layer, log, state,
-                        n_track, n_ramp, applied, sigint,
-                    )  # fmt: skip
-                    stages.last_told = joint_held
-                    bar = progress_bar(
-                        total=n_plan, desc="running", unit="cycle", disable=not self.progress
-                    )
-                    stages.bar = bar
-                    try:
-                        ControlCycle(stages).run()
-                        kind, reason = stages.end_kind, stages.end_reason
-                    except SafetyViolationError as exc:
-                        kind, reason = "violation", str(exc)
-                    except KeyboardInterrupt:
-                        kind, reason = "sigint", "Ctrl-C (KeyboardInterrupt)"
-                    except Exception as exc:
-                        kind = "interface" if stages.io else "exception"
-                        reason = f"{type(exc).__name__}: {exc}"
-                    finally:
-                        bar.close()
-                    t_event = stages.t
-                    if kind != "interface":
-                        stages.begin_ramp(kind == "completed")
-                        try:
-                            ControlCycle(stages).run()
-                            ramped = True
-                        except Exception as exc:
-                            reason = f"{reason}; the ramp-down failed: {type(exc).__name__}: {exc}"
-                try:
-                    iface.stop()
-                except Exception as exc:  # report it with the run rather than lose the log
-                    reason = f"{reason}; stop() failed: {type(exc).__name__}: {exc}"
+            ControlCycle(stages).run()
+            out.kind, out.reason = stages.end_kind, stages.end_reason
+        except SafetyViolationError as exc:
+            out.kind, out.reason = "violation", str(exc)
+        except KeyboardInterrupt:
+            out.kind, out.reason = "sigint", "Ctrl-C (KeyboardInterrupt)"
+        except Exception as exc:
+            out.kind = "interface" if io.failed else "exception"
+            out.reason = f"{type(exc).__name__}: {exc}"
         finally:
-            if applied is not None:
-                setattr(ctrl, "estimator", estimator)  # noqa: B010
-        k = log.k
+            bar.close()
+        out.t_event = stages.t
+        if out.kind == "interface":
+            return  # the robot cannot be reached: no ramp is possible
+        stages.begin_ramp(out.kind == "completed")
+        try:
+            ControlCycle(stages).run()
+            out.ramped = True
+        except Exception as exc:
+            out.reason = f"{out.reason}; the ramp-down failed: {type(exc).__name__}: {exc}"
+
+    def _result(self, out: _Outcome, log: _Log, realtime: _Realtime) -> LoopRun:
+        """The run's log, timing and stop report."""
+        dt, k = self.period, log.k
         stop = StopReport(
-            kind, reason, float(t_event), ramped, limits.ramp_time,
+            out.kind, out.reason, float(out.t_event), out.ramped, out.limits.ramp_time,
             float(log.t[k - 1]) if k else 0.0,
         )  # fmt: skip
         info = dict(
-            self.info, interface=type(iface).__name__, stop=kind, stop_reason=reason,
-            realtime=dict(realtime.notes),
+            self.info, interface=type(self.interface).__name__, stop=out.kind,
+            stop_reason=out.reason, realtime=dict(realtime.notes),
         )  # fmt: skip
-        layer = stages.layer if stages is not None else SafetyLayer(limits, dt)
+        layer = out.stages.layer if out.stages is not None else SafetyLayer(out.limits, dt)
         return LoopRun(
-            log.result(dt, info),
-            log.timing(dt),
-            stop,
-            log.t_track_end(),
-            layer.clipped_steps,
-            layer.rate_limited_steps,
-            limits,
-            plan,
-        )
+            log.result(dt, info), log.timing(dt), stop, log.t_track_end(), layer.clipped_steps,
+            layer.rate_limited_steps, out.limits, out.plan,
+        )  # fmt: skip
 
     def start_torque(self, state: JointState) -> tuple[np.ndarray, np.ndarray]:
         """The torque the robot holds the arm with before the first command, at `state`.
@@ -849,213 +862,3 @@ class _Log:
             self.compute[sl], self.robot_dt[sl], self.success[sl], self.sent[sl],
             self.phase[sl], dt, None if self.held is None else self.held.copy(),
         )  # fmt: skip
-
-
-class _RobotStages(CycleStages):
-    """`ControlLoop`'s stages (`smc_pin.simulation.loop`), paced by the robot's clock.
-
-    sensor: the robot's next state (`read()` blocks to its tick; the first is in hand), the
-    end of the phase, the state checked by the safety layer, a missed tick passed through the
-    estimator; controller: the law on the reference, stepped by the measured period (the ramp:
-    the mix of the last torque and the damping-only hold); safety: the `SafetyLayer`, the
-    estimator told the joint torque; robot: `write()`; log: the row.
-    """
-
-    def __init__(
-        self,
-        loop: ControlLoop,
-        iface: RobotInterface,
-        ctrl: Controller,
-        ref_fn: Reference,
-        layer: SafetyLayer,
-        log: _Log,
-        state: JointState,
-        n_track: int,
-        n_ramp: int,
-        applied: _AppliedTorque | None,
-        sigint: _SigintFlag,
-    ) -> None:
-        self.iface, self.ctrl, self.ref_fn, self.layer, self.rec = iface, ctrl, ref_fn, layer, log
-        self.dt = loop.period
-        self.state, self.t0 = state, state.t
-        self.n_track, self.n_ramp = n_track, n_ramp
-        self.applied, self.sigint = applied, sigint
-        self.compensate = bool(iface.compensates_gravity)
-        self.damping = loop.safety.hold_damping
-        self.model = loop._model
-        self.gravity_of = loop._gravity
-        self.joint = isinstance(ctrl, JointController)
-        self.task = ctrl if isinstance(ctrl, TaskController) else None
-        self.vector_space = ctrl.robot.vector_space
-        self.t_hold_end = loop.duration + loop.hold_time - 0.5 * self.dt
-        self.t_rest_end = self.t_hold_end + loop.rest_timeout
-        self.rest_speed = loop.rest_speed
-        self.bar: Any = None
-        self.phase = _TRACK
-        self.pending = True  # the state in hand has not been answered by a write yet
-        self.fresh = True  # the state in hand is this cycle's (the first one)
-        self.io = False
-        self.t = self.prev_t = 0.0
-        self.h = self.dt
-        self.ref: Sequence[Any] | None = None
-        self.g = np.zeros(ctrl.nv)
-        self.tick = 0.0
-        self.j = 0
-        self.ramp_start = np.zeros(ctrl.nv)
-        self.law_holds = False
-        self.prev_q, self.prev_v = state.q.copy(), state.v.copy()
-        self.last_told = np.zeros(ctrl.nv)
-        self.end_kind, self.end_reason = "completed", "the duration ran out"
-
-    def begin_ramp(self, completed: bool) -> None:
-        """Start the last `n_ramp` ticks.
-
-        After a fault: the ramp-down to the damping-only hold. After a completed run (the arm
-        at rest): the law keeps holding it on the rested reference, and the robot is stopped
-        after (a ramp away from the torque that holds it would let it move).
-        """
-        self.phase = _RAMP
-        self.j = 0
-        self.ramp_start = self.layer.last
-        self.law_holds = completed
-
-    def _next_state(self) -> JointState:
-        if self.fresh:
-            self.fresh = False
-            return self.state
-        if not self.pending:
-            self.io = True
-            self.state = self.iface.read()
-            self.io, self.pending = False, True
-        return self.state
-
-    def sense(self) -> tuple[np.ndarray, np.ndarray] | None:
-        if self.phase == _RAMP:
-            if self.j >= self.n_ramp:
-                return None
-            state = self._next_state()
-            self.tick = time.perf_counter()
-            self.t = state.t - self.t0
-            if self.law_holds:
-                self.h = (self.t - self.prev_t) if self.rec.k else self.dt
-                missed = round(self.h / self.dt) - 1
-                if missed > 0 and self.applied is not None:
-                    self._fill(missed, state)
-            return state.q, state.v
-        if self.rec.k and not self.pending:
-            self.io = True
-            self.state = self.iface.read()
-            self.io, self.pending = False, True
-        self.fresh = False
-        state = self.state
-        self.tick = time.perf_counter()
-        t = self.t = state.t - self.t0
-        if self.sigint.raised:
-            self.end_kind, self.end_reason = "sigint", "Ctrl-C (SIGINT)"
-            return None
-        out_of_log = self.rec.k >= self.n_track
-        if t > self.t_hold_end or out_of_log:
-            speed = float(np.max(np.abs(state.v))) if state.v.size else 0.0
-            if speed <= self.rest_speed:
-                self.end_reason = f"the arm is at rest after the hold (max |v| = {speed:.4f} rad/s)"
-                return None
-            if t > self.t_rest_end or out_of_log:
-                self.end_kind = "not_at_rest"
-                self.end_reason = (
-                    f"the arm was not at rest {self.t_rest_end - self.t_hold_end:g} s after the "
-                    f"hold: max |v| = {speed:.4f} rad/s > {self.rest_speed} rad/s"
-                )
-                return None
-        self.layer.check_state(state.q, state.v)
-        self.h = h = (t - self.prev_t) if self.rec.k else self.dt
-        missed = round(h / self.dt) - 1 if self.rec.k else 0
-        if missed > 0 and self.applied is not None:
-            self._fill(missed, state)
-        return state.q, state.v
-
-    def _fill(self, missed: int, state: JointState) -> None:
-        """The estimator through the ticks it did not see, under the torque the robot held."""
-        for i in range(1, missed + 1):
-            w = i / (missed + 1)
-            q = (
-                self.prev_q + w * (state.q - self.prev_q)
-                if self.vector_space
-                else np.asarray(pin.interpolate(self.model, self.prev_q, state.q, w))
-            )
-            v = self.prev_v + w * (state.v - self.prev_v)
-            assert self.applied is not None
-            self.applied.update(q, v)
-            self.applied.told(self.last_told)
-
-    def control(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        finite = bool(np.isfinite(q).all())
-        self.g = self.gravity_of(q) if finite else np.zeros(self.ctrl.nv)
-        if self.phase == _RAMP and not self.law_holds:
-            try:
-                self.ref = self.ref_fn(self.t)
-            except Exception:
-                self.ref = None
-            hold = self.g - self.damping * v
-            w = 1.0 - (self.j + 1) / self.n_ramp
-            start = self.ramp_start + (self.g if self.compensate else 0.0)
-            mix: np.ndarray = w * start + (1.0 - w) * hold
-            return mix
-        ref = self.ref = self.ref_fn(self.t)
-        u: np.ndarray = self.ctrl.step(q, v, ref[0], ref[1], ref[2], self.h)
-        return u
-
-    def actuate(self, u: np.ndarray) -> np.ndarray:
-        g = self.g if self.compensate else None
-        ramp = self.phase == _RAMP and not self.law_holds
-        if ramp:
-            hold = self.g - self.damping * self.state.v
-            w = 1.0 - (self.j + 1) / self.n_ramp
-            return self.layer.ramp(self.ramp_start, hold, w, g)
-        layer = self.layer
-        acted_before = layer.clipped_steps + layer.rate_limited_steps
-        sent = layer.command(u, g)
-        told = sent + self.g if self.compensate else sent
-        if self.applied is not None:
-            self.applied.told(told)
-            self.last_told = told
-        if layer.clipped_steps + layer.rate_limited_steps > acted_before:
-            # the layer changed the torque: a rate-aware law's torque state continues from what
-            # the joint received, not from what it asked (no windup against the layer)
-            self.ctrl.sync(told)
-        return sent
-
-    def apply(self, tau: np.ndarray) -> None:
-        self.compute = time.perf_counter() - self.tick
-        self.io = True
-        self.iface.write(tau)
-        self.io = self.pending = False
-
-    def log(self, u: np.ndarray, tau: np.ndarray) -> None:
-        rec, state, ref, k = self.rec, self.state, self.ref, self.rec.k
-        rec.t[k], rec.q[k], rec.v[k] = self.t, state.q, state.v
-        if self.joint and ref is not None:
-            rec.q_d[k], rec.v_d[k] = ref[0], ref[1]
-            rec.q_error[k] = (
-                state.q - ref[0]
-                if self.vector_space
-                else pin.difference(self.model, ref[0], state.q)
-            )
-        task = self.task
-        if task is not None:
-            rec.x[k] = task.frame_position(state.q)
-            if ref is not None:
-                rec.x_error[k] = task.task_error_at(state.q, ref[0])
-        ramp = self.phase == _RAMP
-        mixed = ramp and not self.law_holds
-        rec.u[k] = (tau + self.g if self.compensate else tau) if mixed else u
-        rec.sent[k], rec.s[k] = tau, self.ctrl.s
-        rec.eta[k], rec.sigma[k] = self.ctrl.eta, self.ctrl.sigma
-        rec.compute[k], rec.robot_dt[k] = self.compute, (self.t - self.prev_t) if k else 0.0
-        rec.success[k], rec.phase[k] = state.success_rate, self.phase
-        rec.k = k + 1
-        self.prev_t = self.t
-        self.prev_q, self.prev_v = state.q, state.v
-        if ramp:
-            self.j += 1
-        elif self.bar is not None and rec.k % 250 == 0:
-            self.bar.update(250)

@@ -14,7 +14,8 @@ from smc_pin.simulation.metrics import (
     tracking_metrics,
 )
 from smc_pin.simulation.result import SimulationResult
-from smc_pin.simulation.simulator import INTEGRATORS, simulate
+from smc_pin.simulation.setup import SimulationSetup
+from smc_pin.simulation.simulator import INTEGRATORS, run_setup, simulate
 from smc_pin.simulation.uncertainties import Friction, MeasurementNoise, sinusoidal_disturbance
 
 __all__ = [
@@ -25,6 +26,7 @@ __all__ = [
     "Friction",
     "MeasurementNoise",
     "SimulationResult",
+    "SimulationSetup",
     "TaskMetrics",
     "TrackingMetrics",
     "chattering_index",
@@ -32,6 +34,7 @@ __all__ = [
     "convergence_time",
     "periodic_drift",
     "rate_limit_share",
+    "run_setup",
     "simulate",
     "sinusoidal_disturbance",
     "task_metrics",

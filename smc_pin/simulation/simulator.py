@@ -5,6 +5,8 @@ integrates `M q̈ + C q̇ + g + u_τ = u` (eq. 15) with a step chosen from an er
 a fixed one. The controller is sampled at its own period and its torque held (zero-order hold)
 over the plant steps in between. Between the two sits a `SensorModel`
 (what the controller reads, when its torque lands) and, optionally, a `StateEstimator`.
+`simulate` checks what it runs as a `SimulationSetup` (`smc_pin.simulation.setup`), then runs
+the loop's stages (`_SimulationStages`) with `ControlCycle`.
 """
 
 from __future__ import annotations
@@ -19,28 +21,26 @@ import pinocchio as pin
 
 from smc_pin._jit import jit
 from smc_pin._progress import progress_bar
-from smc_pin._validation import as_vector, check_dt
 from smc_pin.controllers import Controller, JointController, TaskController
 from smc_pin.controllers.estimator import StateEstimator
-from smc_pin.errors import ConfigurationError, InputError, SimulationError
-from smc_pin.plants import INTEGRATORS, Friction, PinocchioPlant, Plant
+from smc_pin.errors import InputError, SimulationError
+from smc_pin.plants import INTEGRATORS, Friction, Plant
 from smc_pin.robot import Robot
 from smc_pin.sensing import ActuatorModel, MeasurementNoise, SensorModel
 from smc_pin.sensing.actuator_model import Actuator
 from smc_pin.sensing.sensor_model import Sensor
 from smc_pin.simulation.loop import ControlCycle, CycleStages
 from smc_pin.simulation.result import SimulationResult
+from smc_pin.simulation.setup import Reference, SimulationSetup
 
-__all__ = ["INTEGRATORS", "simulate"]
-
-Reference = Callable[[float], Sequence[Any]]
+__all__ = ["INTEGRATORS", "run_setup", "simulate"]
 
 
 def simulate(
-    plant: Robot | Plant,
-    controller: Controller,
-    reference: Reference,
-    duration: float,
+    plant: Robot | Plant | SimulationSetup,
+    controller: Controller | None = None,
+    reference: Reference | None = None,
+    duration: float | None = None,
     *,
     control_dt: float = 1e-3,
     plant_dt: float | None = None,
@@ -60,182 +60,147 @@ def simulate(
 ) -> SimulationResult:
     """Run `controller` on `plant` tracking `reference` for `duration` seconds.
 
-    Per control period `t_k`: the plant's true state passes the `sensor` (quantization,
-    velocity estimate, noise), then the `estimator` if given; the controller steps on what
-    comes out, against the reference at `t_k` (at `t_k + estimator.lead` with an estimator that
-    predicts); its torque enters the sensor's actuation pipeline, and the torque that comes out
-    of it passes the `actuator` (effort clip, lag, rate limit, as the drive would apply it) and
-    is held on the plant over `[t_k, t_k+1)`.
+    Per control period `t_k`: the plant's true state passes the `sensor`, then the `estimator`
+    if given; the controller steps on what comes out, against the reference at `t_k` (at
+    `t_k + estimator.lead` with one that predicts); its torque enters the sensor's actuation
+    pipeline, and what comes out passes the `actuator` (effort clip, lag, rate limit) and is
+    held on the plant over `[t_k, t_k+1)`. The controller and the estimator are reset first.
+    The arguments are checked as a `SimulationSetup`, which says what each one is.
 
     Args:
-        plant: the simulated arm: a `Plant` (`PinocchioPlant`, `MujocoPlant`,
-            `PyBulletPlant`), or a `Robot`, for a `PinocchioPlant` of it built from
-            `integrator`, `plant_dt`, `friction` and `disturbance`. Its parameters may differ
-            from the controller's (payload, scaled masses), its structure may not.
-        controller: a joint or task controller, called once per control period.
-        reference: `t ↦ (q_d, v_d, a_d)` for a joint controller (e.g. a `JointTrajectory`), or
-            `t ↦ (x_d, ẋ_d, ẍ_d)` for a Cartesian one (e.g. a `CartesianTrajectory`).
+        plant: a `Plant`, a `Robot` (a `PinocchioPlant` of it is built), or a whole
+            `SimulationSetup` (then nothing else is given).
+        controller: a joint or task controller.
+        reference: `t ↦ (q_d, v_d, a_d)`, or `t ↦ (x_d, ẋ_d, ẍ_d)` in task space.
         duration: simulated time [s].
-        control_dt: the control period [s] (torque held in between: zero-order hold).
-        plant_dt: with a `Robot`: a fixed integration step [s] that divides `control_dt`;
-            default: the plant chooses it from its error tolerance (`PinocchioPlant`).
+        control_dt: the control period [s].
+        plant_dt: with a `Robot`: a fixed step [s] that divides `control_dt`.
         integrator: with a `Robot`: `"rk4"` or `"semi_implicit_euler"`.
-        q0: initial configuration `(nq,)`; default the joint reference at t = 0 (required
-            with a Cartesian controller).
-        v0: initial velocity `(nv,)`; default zero.
-        friction: with a `Robot`: viscous and Coulomb friction of the plant (eq. 15).
-        disturbance: with a `Robot`: `t ↦ d(t)` `(nv,)` [N·m], an additive torque
-            disturbance (eq. 15).
-        noise: Gaussian noise on the measured q and v (short for
-            `sensor=SensorModel(noise=noise)`).
-        sensor: what the controller reads and when its torque lands; default exact.
-        estimator: turns the sensor's output into the controller's input (reset first, as
-            the controller is: every run starts from the initial estimates).
-        actuator: the drive, on the plant's side: what it does to each torque that lands
-            (`ActuatorModel`); default none. It starts from the torque that holds the arm at
-            `q0` (the plant's `bias_torque(q0, v0)`), as a robot holds itself before the
-            first command; the sensor's torque pipeline is filled with it and the controller
-            (and the estimator) told it (`hold`), so that a rate-aware law starts from it;
-            `info["actuator"]` holds that torque (`held_torque`) and counts the periods at
-            which the clip and the rate limit acted (`clipped`, `rate_limited`).
-        seed: seed of the measurement noise.
-        progress: show a progress bar when the run lasts more than two seconds of wall time.
-        max_velocity: a joint speed above this [rad/s] counts as divergence.
+        q0: the start `(nq,)` (default: the joint reference at 0).
+        v0: the start velocity `(nv,)` (default: zero).
+        friction: with a `Robot`: the plant's friction (eq. 15).
+        disturbance: with a `Robot`: `t ↦ d(t)` `(nv,)` [N·m] (eq. 15).
+        noise: short for `sensor=SensorModel(noise=noise)`.
+        sensor: what the controller reads and when its torque lands (default exact).
+        estimator: between the sensor and the controller.
+        actuator: the drive on the plant's side (it starts from the torque holding the arm).
+        seed: of the measurement noise.
+        progress: a progress bar when the run lasts more than two seconds of wall time.
+        max_velocity: a joint speed above it [rad/s] is a divergence.
         info: free-form description stored in the result.
 
     Returns:
-        The run sampled at the control period (`N = round(duration / control_dt) + 1` samples;
-        `q`, `v` are the plant's true state, `u[k]` the torque that acts on the plant over
-        `[t_k, t_k+1)` (the one commanded `delay_periods` earlier, as the actuator applied
-        it), `u_command[k]` the controller's own output at `t_k`, `eta[k]` and `sigma[k]` the
-        estimates after the step at `t_k`).
+        The run sampled at the control period (`N = round(duration / control_dt) + 1`: `q`,
+        `v` the plant's true state, `u[k]` the torque acting over `[t_k, t_k+1)`, `u_command[k]`
+        the controller's own output, `eta[k]`, `sigma[k]` after the step at `t_k`); with an
+        actuator, `info["actuator"]` holds the start torque and the periods it cut.
 
     Raises:
-        ConfigurationError: mismatched sizes, a plant step that does not divide the control
-            period, an unknown integrator, or plant options given with a `Plant`.
-        SimulationError: the state diverged (NaN or a speed above `max_velocity`); the message
-            gives the time and the joint.
+        ConfigurationError: anything `SimulationSetup` refuses.
+        SimulationError: the state diverged (the message gives the time and the joint).
 
     Warns:
         UserWarning: once per joint, when the plant leaves that joint's position limits.
     """
-    if isinstance(plant, Plant):
-        given = {
-            "plant_dt": plant_dt is not None,
-            "integrator": integrator != "rk4",
-            "friction": friction is not None,
-            "disturbance": disturbance is not None,
-        }
-        if any(given.values()):
-            raise ConfigurationError(
-                f"{[k for k, v in given.items() if v]} are options of the plant built from a "
-                f"Robot; give them to the {type(plant).__name__} constructor instead"
-            )
-        engine = plant
-    elif isinstance(plant, Robot):
-        engine = PinocchioPlant(
-            plant, integrator, plant_dt, friction=friction, disturbance=disturbance
-        )
-    else:
-        raise ConfigurationError(f"plant must be a Robot or a Plant, got {type(plant).__name__}")
-    robot = engine.robot
-    if robot.nq != controller.nq or robot.nv != controller.nv:
-        raise ConfigurationError(
-            f"plant (nq={robot.nq}, nv={robot.nv}) and controller (nq={controller.nq}, "
-            f"nv={controller.nv}) differ in size"
-        )
-    if noise is not None and sensor is not None:
-        raise ConfigurationError("give noise or sensor (SensorModel(noise=...)), not both")
-    sensing = SensorModel(noise=noise) if sensor is None and noise is not None else sensor
-    sensing = SensorModel() if sensing is None else sensing
-    if not isinstance(sensing, SensorModel):
-        raise ConfigurationError(f"sensor must be a SensorModel, got {type(sensing).__name__}")
-    if actuator is not None and not isinstance(actuator, ActuatorModel):
-        raise ConfigurationError(
-            f"actuator must be an ActuatorModel or None, got {type(actuator).__name__}"
-        )
-    if estimator is not None and (estimator.nq != robot.nq or estimator.nv != robot.nv):
-        raise ConfigurationError(
-            f"estimator (nq={estimator.nq}, nv={estimator.nv}) does not fit the plant "
-            f"(nq={robot.nq}, nv={robot.nv})"
-        )
-    dt = check_dt(control_dt, "control_dt")
-    engine.substeps(dt)  # a fixed step that does not divide the period fails here, not later
-    n_steps = round(check_dt(duration, "duration") / dt)
-    nq, nv = robot.nq, robot.nv
-    if q0 is None and not isinstance(controller, JointController):
-        raise ConfigurationError("q0 is required when the reference is not a joint reference")
-    q = as_vector(reference(0.0)[0] if q0 is None else q0, nq, "q0").copy()
-    v = np.zeros(nv) if v0 is None else as_vector(v0, nv, "v0").copy()
-    sense = sensing.make(robot, dt, seed)
-    exact = sensing.is_exact
-    lead = 0.0
-    controller.reset()  # a run starts from the controller's initial state (its estimator too)
-    if estimator is not None:
-        estimator.reset()
-        lead = estimator.lead
-    m = controller.eta.shape[0]
-    n = n_steps + 1
-    joint_space = isinstance(controller, JointController)
-    task_controller = controller if isinstance(controller, TaskController) else None
-    k_task = task_controller.task_dim if task_controller is not None else 0
-    rec: dict[str, np.ndarray] = {
-        "t": np.arange(n) * dt,
-        "q": np.empty((n, nq)),
-        "v": np.empty((n, nv)),
-        "q_d": np.empty((n, nq)),
-        "v_d": np.empty((n, nv)),
-        "q_error": np.empty((n, nv)),
-        "u": np.empty((n, nv)),
-        "u_command": np.empty((n, nv)),
-        "s": np.empty((n, nv)),
-        "eta": np.empty((n, m)),
-        "sigma": np.empty((n, 2)),
-        "x": np.empty((n, 3 if task_controller is not None else 0)),
-        "x_error": np.empty((n, k_task)),
-    }
-    if not joint_space:
-        for key in ("q_d", "v_d", "q_error"):
-            rec[key].fill(np.nan)
-    bar = progress_bar(
-        total=n_steps, desc="simulating", unit="step", delay=2.0, disable=not progress, leave=False
-    )
-    engine.reset(q, v)
-    drive = None
-    held = np.zeros(nv)
-    if actuator is not None:
-        # the drive, the sensor's pipeline and the law all start from the torque holding the arm
-        held = engine.bias_torque(q, v)
-        drive = actuator.make(nv, dt)
-        drive.reset(held)
-        sense.reset(held)
-        controller.hold(held)
-        if estimator is not None and hasattr(estimator, "hold"):
-            estimator.hold(held)
-    stages = _SimulationStages(
-        engine, controller, reference, rec, dt, n_steps, q, v,
-        None if exact else sense, estimator, lead, drive, max_velocity, bar,
+    parts = (controller, reference, duration)
+    if isinstance(plant, SimulationSetup) and parts == (None, None, None):
+        return run_setup(plant)
+    if isinstance(plant, SimulationSetup) or controller is None or reference is None:
+        raise TypeError("simulate takes a SimulationSetup alone, or plant, controller, ...")
+    if duration is None:
+        raise TypeError("simulate needs the duration")
+    setup = SimulationSetup.build(
+        plant, controller, reference, duration, plant_dt=plant_dt, integrator=integrator,
+        friction=friction, disturbance=disturbance, noise=noise, sensor=sensor,
+        control_dt=control_dt, q0=q0, v0=v0, estimator=estimator, actuator=actuator,
+        seed=seed, progress=progress, max_velocity=max_velocity, info=info,
     )  # fmt: skip
+    return run_setup(setup)
+
+
+def run_setup(setup: SimulationSetup) -> SimulationResult:
+    """Run a checked `SimulationSetup` (what `simulate` does once it has one)."""
+    engine, dt, n_steps = setup.plant, setup.control_dt, setup.n_steps
+    q, v = setup.start_state()
+    sense = setup.sensor.make(engine.robot, dt, setup.seed)
+    setup.controller.reset()  # a run starts from the controller's initial state
+    if setup.estimator is not None:
+        setup.estimator.reset()
+    rec = _records(setup)
+    bar = progress_bar(
+        total=n_steps, desc="simulating", unit="step", delay=2.0, disable=not setup.progress,
+        leave=False,
+    )  # fmt: skip
+    engine.reset(q, v)
+    drive, held = _start_hold(setup, sense, q, v)
+    exact = setup.sensor.is_exact
+    stages = _SimulationStages(setup, rec, (q, v), None if exact else sense, drive, bar)
     try:
         ControlCycle(stages).run()
         bar.update(n_steps - bar.n)
     finally:
         bar.close()
-    described = dict(info or {}, integrator=getattr(engine, "integrator", engine.engine))
+    h = engine.substeps(dt)[1]  # a step chosen from a tolerance is known after the run
+    return SimulationResult(control_dt=dt, plant_dt=h, info=_described(setup, drive, held), **rec)
+
+
+def _start_hold(
+    setup: SimulationSetup, sense: Sensor, q: np.ndarray, v: np.ndarray
+) -> tuple[Actuator | None, np.ndarray]:
+    """The drive, started from the torque that holds the arm; the sensor and law told it.
+
+    With an actuator, the drive, the sensor's pipeline, the controller and the estimator all
+    start from the plant's bias torque at the start state (`ControlLoop.start_torque` starts
+    a robot's the same way). Without one, nothing is held (zeros).
+    """
+    nv = setup.robot.nv
+    if setup.actuator is None:
+        return None, np.zeros(nv)
+    held = setup.plant.bias_torque(q, v)
+    drive = setup.actuator.make(nv, setup.control_dt)
+    drive.reset(held)
+    sense.reset(held)
+    setup.controller.hold(held)
+    if setup.estimator is not None:
+        setup.estimator.hold(held)
+    return drive, held
+
+
+def _records(setup: SimulationSetup) -> dict[str, np.ndarray]:
+    """The run's arrays, one row per sample (`N = n_steps + 1`)."""
+    robot, controller, dt = setup.robot, setup.controller, setup.control_dt
+    nq, nv, n = robot.nq, robot.nv, setup.n_steps + 1
+    task = controller if isinstance(controller, TaskController) else None
+    rec: dict[str, np.ndarray] = {"t": np.arange(n) * dt}
+    for key, width in (("q", nq), ("v", nv), ("q_d", nq), ("v_d", nv), ("q_error", nv),
+                       ("u", nv), ("u_command", nv), ("s", nv),
+                       ("eta", controller.eta.shape[0]), ("sigma", 2),
+                       ("x", 3 if task is not None else 0),
+                       ("x_error", task.task_dim if task is not None else 0)):  # fmt: skip
+        rec[key] = np.empty((n, width))
+    if not isinstance(controller, JointController):
+        for key in ("q_d", "v_d", "q_error"):
+            rec[key].fill(np.nan)
+    return rec
+
+
+def _described(setup: SimulationSetup, drive: Actuator | None, held: np.ndarray) -> dict[str, Any]:
+    """The result's `info`: the caller's, the integrator and plant, the sensor, the drive."""
+    engine = setup.plant
+    described = dict(setup.info, integrator=getattr(engine, "integrator", engine.engine))
     described.setdefault("plant", engine.engine)
-    if not exact:
-        described.setdefault("sensor", _describe(sensing))
-    if drive is not None:
+    if not setup.sensor.is_exact:
+        described.setdefault("sensor", _describe(setup.sensor))
+    if drive is not None and setup.actuator is not None:
         activity = drive.activity
         described["actuator"] = dict(
-            actuator.describe() if actuator is not None else {},
+            setup.actuator.describe(),
             held_torque=held.tolist(),
             periods=activity.periods,
             clipped=activity.clipped.tolist(),
             rate_limited=activity.rate_limited.tolist(),
         )
-    h = engine.substeps(dt)[1]  # a step chosen from a tolerance is known after the run
-    return SimulationResult(control_dt=dt, plant_dt=h, info=described, **rec)
+    return described
 
 
 class _SimulationStages(CycleStages):
@@ -251,27 +216,20 @@ class _SimulationStages(CycleStages):
 
     def __init__(
         self,
-        engine: Plant,
-        controller: Controller,
-        reference: Reference,
+        setup: SimulationSetup,
         rec: dict[str, np.ndarray],
-        dt: float,
-        n_steps: int,
-        q: np.ndarray,
-        v: np.ndarray,
+        start: tuple[np.ndarray, np.ndarray],
         sense: Sensor | None,
-        estimator: StateEstimator | None,
-        lead: float,
         drive: Actuator | None,
-        max_velocity: float,
         bar: Any,
     ) -> None:
-        robot = engine.robot
-        self.engine, self.controller, self.reference = engine, controller, reference
-        self.robot, self.dt, self.n_steps = robot, dt, n_steps
-        self.q, self.v = q, v
-        self.sensor, self.estimator, self.lead, self.drive = sense, estimator, lead, drive
-        self.max_velocity, self.bar = max_velocity, bar
+        engine, controller, robot = setup.plant, setup.controller, setup.robot
+        self.engine, self.controller, self.reference = engine, controller, setup.reference
+        self.robot, self.dt, self.n_steps = robot, setup.control_dt, setup.n_steps
+        self.q, self.v = start
+        self.sensor, self.estimator, self.drive = sense, setup.estimator, drive
+        self.lead = 0.0 if setup.estimator is None else setup.estimator.lead
+        self.max_velocity, self.bar = setup.max_velocity, bar
         self.limits = _PositionLimits(robot)
         self.k = -1
         self.t = 0.0

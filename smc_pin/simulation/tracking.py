@@ -12,6 +12,7 @@ frame's current pose, tracked by `CartesianSMC.auto` in position or pose mode.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -122,25 +123,39 @@ def run_joint_tracking(
         actuator=actuator,
     )
     q0 = np.asarray(pin.integrate(robot.model, center, np.full(robot.nv, initial_error)))
+    result = _on_plant(
+        loaded, plant, controller, reference, duration, control_dt=control_dt, q0=q0,
+        sensor=sensor, actuator=actuator, progress=progress,
+        info={"robot": robot.name, "payload_kg": payload_kg, "controller": "JointSMC.auto"},
+    )  # fmt: skip
+    return JointTrackingRun(result, tracking_metrics(result, t_start=t_after), controller)
+
+
+def _on_plant(
+    loaded: Robot, plant: str, controller: Any, reference: Any, duration: float, **kwargs: Any
+) -> SimulationResult:
+    """`simulate` on a new `plant` engine of `loaded`, closed after.
+
+    With an actuator, `simulate` starts the law, the drive and the sensor from the torque
+    that holds the plant at q0.
+    """
     engine = make_plant(loaded, plant)
     try:
-        if actuator is not None:  # the torque the drive holds before the first command
-            controller.hold(engine.bias_torque(q0, np.zeros(robot.nv)))
-        result = simulate(
-            engine,
-            controller,
-            reference,
-            duration,
-            control_dt=control_dt,
-            q0=q0,
-            sensor=sensor,
-            actuator=actuator,
-            progress=progress,
-            info={"robot": robot.name, "payload_kg": payload_kg, "controller": "JointSMC.auto"},
-        )
+        return simulate(engine, controller, reference, duration, **kwargs)
     finally:
         engine.close()
-    return JointTrackingRun(result, tracking_metrics(result, t_start=t_after), controller)
+
+
+def _cartesian_path(
+    trajectory: str, pose: pin.SE3, radius: float, frequency: float, plane: str
+) -> CartesianTrajectory:
+    """The path of `run_cartesian_tracking`, starting at `pose`."""
+    if trajectory == "circle":
+        return CircleTrajectory.from_pose(pose, radius, frequency, plane=plane)
+    if trajectory == "figure8":
+        return FigureEightTrajectory.from_pose(pose, radius, frequency, plane=plane)
+    first_axis = np.eye(3)["xyz".index(plane[0])]
+    return LineTrajectory.from_pose(pose, 2.0 * radius * first_axis, 1.0 / frequency)
 
 
 CARTESIAN_TRAJECTORIES = ("circle", "figure8", "line")
@@ -218,15 +233,7 @@ def run_cartesian_tracking(
     frame = robot.end_effector_frame if frame is None else frame
     rows = "pose" if mode == "pose" else ("position" if axes is None else tuple(axes))
     start = start_configuration(robot, frame, rows).q if q0 is None else np.asarray(q0, float)
-    pose = frame_pose(robot, start, frame)
-    path: CartesianTrajectory
-    if trajectory == "circle":
-        path = CircleTrajectory.from_pose(pose, radius, frequency, plane=plane)
-    elif trajectory == "figure8":
-        path = FigureEightTrajectory.from_pose(pose, radius, frequency, plane=plane)
-    else:
-        first_axis = np.eye(3)["xyz".index(plane[0])]
-        path = LineTrajectory.from_pose(pose, 2.0 * radius * first_axis, 1.0 / frequency)
+    path = _cartesian_path(trajectory, frame_pose(robot, start, frame), radius, frequency, plane)
     loaded = payload_past_last_joint(robot, payload_kg) if payload_kg else robot
     controller = CartesianSMC.auto(
         SlotineLiRegressor(robot, "base"),
@@ -238,32 +245,13 @@ def run_cartesian_tracking(
         sensor=sensor,
         actuator=actuator,
     )
-    engine = make_plant(loaded, plant)
-    try:
-        if actuator is not None:  # the torque the drive holds before the first command
-            controller.hold(engine.bias_torque(start, np.zeros(robot.nv)))
-        result = simulate(
-            engine,
-            controller,
-            path,
-            duration,
-            control_dt=control_dt,
-            q0=start,
-            sensor=sensor,
-            actuator=actuator,
-            progress=progress,
-            info={
-                "robot": robot.name,
-                "frame": frame,
-                "mode": mode,
-                "axes": None if axes is None else list(axes),
-                "trajectory": trajectory,
-                "payload_kg": payload_kg,
-                "controller": "CartesianSMC.auto",
-            },
-        )
-    finally:
-        engine.close()
+    info = {"robot": robot.name, "frame": frame, "mode": mode, "trajectory": trajectory,
+            "axes": None if axes is None else list(axes), "payload_kg": payload_kg,
+            "controller": "CartesianSMC.auto"}  # fmt: skip
+    result = _on_plant(
+        loaded, plant, controller, path, duration, control_dt=control_dt, q0=start,
+        sensor=sensor, actuator=actuator, progress=progress, info=info,
+    )  # fmt: skip
     drift = None
     if controller.redundant and trajectory != "line" and duration >= 2.0 / frequency:
         drift = periodic_drift(result, 1.0 / frequency)

@@ -192,29 +192,8 @@ class TuningSpec:
                 f"{source}: unknown key(s) {sorted(unknown)} in [tuning]; valid: "
                 f"{', '.join(TUNING_KEYS)}"
             )
-        objective = tuning.get("objective", "p95_rms")
-        names = (objective,) if isinstance(objective, str) else tuple(objective)
-        if not 1 <= len(names) <= 2 or any(n not in OBJECTIVES for n in names):
-            raise ConfigurationError(
-                f"{source}: [tuning] objective must be one or two of {', '.join(OBJECTIVES)}, "
-                f"got {objective!r}"
-            )
-        parameters = CARTESIAN_PARAMETERS if spec.space == "cartesian" else JOINT_PARAMETERS
-        if any(s != "exact" for s in spec.sensing):
-            parameters = (*parameters, OBSERVER_PARAMETER)
-        if spec.actuator != "none":
-            parameters = (*parameters, *DRIVE_PARAMETERS)
-        given = dict(tuning.get("ranges", {}))
-        unknown = set(given) - set(parameters)
-        if unknown:
-            raise ConfigurationError(
-                f"{source}: unknown parameter(s) {sorted(unknown)} in [tuning.ranges]; valid: "
-                f"{', '.join(parameters)}"
-            )
-        ranges = {
-            p: _log_range(given.get(p, DEFAULT_RANGES.get(p, DEFAULT_RANGE)), p, source)
-            for p in parameters
-        }
+        names = _objective(tuning.get("objective", "p95_rms"), source)
+        ranges = _ranges(spec, dict(tuning.get("ranges", {})), source)
         saturation = tuning.get("max_saturation", 0.05)
         if not isinstance(saturation, int | float) or not 0 <= saturation <= 1:
             raise ConfigurationError(
@@ -226,21 +205,13 @@ class TuningSpec:
                 f"{source}: [tuning] held_out_seed must be an integer other than the campaign's "
                 f"seed {spec.seed}, got {held_out!r}"
             )
-        ratio = tuning.get("chattering_vs_auto")
-        if ratio is not None and (
-            isinstance(ratio, bool) or not isinstance(ratio, int | float) or not ratio > 0
-        ):
-            raise ConfigurationError(
-                f"{source}: [tuning] chattering_vs_auto must be a factor > 0 of auto's "
-                f"chattering, got {ratio!r}"
-            )
-        rate = tuning.get("max_torque_rate")
-        if rate is not None and (
-            isinstance(rate, bool) or not isinstance(rate, int | float) or not rate > 0
-        ):
-            raise ConfigurationError(
-                f"{source}: [tuning] max_torque_rate must be a rate > 0 [N·m/s], got {rate!r}"
-            )
+        ratio = _positive_or_none(
+            tuning.get("chattering_vs_auto"), source,
+            "chattering_vs_auto must be a factor > 0 of auto's chattering",
+        )  # fmt: skip
+        rate = _positive_or_none(
+            tuning.get("max_torque_rate"), source, "max_torque_rate must be a rate > 0 [N·m/s]"
+        )
         counts = {
             key: _count(tuning.get(key, default), key, least, source)
             for key, default, least in (
@@ -257,10 +228,66 @@ class TuningSpec:
             ranges,
             float(saturation),
             held_out,
-            None if ratio is None else float(ratio),
-            max_torque_rate=None if rate is None else float(rate),
+            ratio,
+            max_torque_rate=rate,
             **counts,
         )
+
+
+def _objective(objective: Any, source: str) -> tuple[str, ...]:
+    """One or two names of `OBJECTIVES`.
+
+    Raises:
+        ConfigurationError: another name, or not one or two.
+    """
+    names = (objective,) if isinstance(objective, str) else tuple(objective)
+    if not 1 <= len(names) <= 2 or any(n not in OBJECTIVES for n in names):
+        raise ConfigurationError(
+            f"{source}: [tuning] objective must be one or two of {', '.join(OBJECTIVES)}, "
+            f"got {objective!r}"
+        )
+    return names
+
+
+def _ranges(
+    spec: CampaignSpec, given: dict[str, Any], source: str
+) -> dict[str, tuple[float, float]]:
+    """The factor range of every parameter the spec searches (defaults where not given).
+
+    The joint or Cartesian gains; the observer's bandwidth when the sensing is not exact; the
+    drive's knobs when the campaign has a drive.
+
+    Raises:
+        ConfigurationError: a parameter not searched, or a range that is not `0 < lo < hi`.
+    """
+    parameters = CARTESIAN_PARAMETERS if spec.space == "cartesian" else JOINT_PARAMETERS
+    if any(s != "exact" for s in spec.sensing):
+        parameters = (*parameters, OBSERVER_PARAMETER)
+    if spec.actuator != "none":
+        parameters = (*parameters, *DRIVE_PARAMETERS)
+    unknown = set(given) - set(parameters)
+    if unknown:
+        raise ConfigurationError(
+            f"{source}: unknown parameter(s) {sorted(unknown)} in [tuning.ranges]; valid: "
+            f"{', '.join(parameters)}"
+        )
+    return {
+        p: _log_range(given.get(p, DEFAULT_RANGES.get(p, DEFAULT_RANGE)), p, source)
+        for p in parameters
+    }
+
+
+def _positive_or_none(value: Any, source: str, what: str) -> float | None:
+    """None, or `value` as a float > 0.
+
+    Raises:
+        ConfigurationError: a value that is not a number > 0 (the message says `what`).
+    """
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, int | float) or not value > 0:
+        raise ConfigurationError(f"{source}: [tuning] {what}, got {value!r}")
+    return float(value)
 
 
 def _count(value: Any, key: str, least: int, source: str) -> int:

@@ -35,6 +35,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
+from smc_pin._progress import progress_bar
 from smc_pin.campaign import Episode, episodes_of, run_tasks
 from smc_pin.controllers.gains_file import GainsFile, write_gains
 from smc_pin.errors import ConfigurationError
@@ -384,9 +385,15 @@ def tune(
 ) -> TuningResult:
     """Tune the SMC's gains over the spec's campaign; write `DIR/best_gains.toml` and more.
 
+    Four steps: open (or resume) the study (`_open_study`), run its rounds of trials
+    (`_rounds`), check the best on the held-out draws against `auto` (`_held_out`), write
+    the results (`_write_results`).
+
     Args:
         spec: a `TuningSpec` or the path of its TOML file.
-        trials: complete trials the study should have (a resumed study runs only the rest).
+        trials: complete trials the study should have (a resumed study runs only the rest);
+            the rounds also stop once this many trials of this call have failed (a task that
+            raises), so a study whose every task fails ends.
         out: the results folder: `study.db` (unless `storage`), `best_gains.toml`,
             `study.json` (trials, best, train and held-out figures), `report.md`.
         client: an existing `dask.distributed.Client` (left open).
@@ -399,12 +406,10 @@ def tune(
         log: where messages go (None: nowhere).
 
     Raises:
-        ConfigurationError: trials ≤ 0, a bad spec, or a stored study of other objectives.
+        ConfigurationError: trials ≤ 0, a bad spec, a stored study of other objectives, or a
+            held-out check whose task raised.
     """
-    import optuna
-    from tqdm import tqdm
-
-    from smc_pin.campaign import client_for, robot_fingerprint, spec_fingerprint, worker_threads
+    from smc_pin.campaign import client_for, worker_threads
 
     if isinstance(trials, bool) or not isinstance(trials, int) or trials <= 0:
         raise ConfigurationError(f"trials must be an integer > 0, got {trials!r}")
@@ -413,80 +418,134 @@ def tune(
     start = time.perf_counter()
     folder = Path(out)
     folder.mkdir(parents=True, exist_ok=True)
+    study = _open_study(tspec, folder, storage, seed, trials, say)
+    own: list[Any] = []
+    try:
+        client = client or client_for(scheduler, workers, False, say, own)
+        n_workers = worker_threads(client)
+        _rounds(study, tspec, trials, client, n_workers, folder, progress, say)
+        check = _held_out(study, tspec, client, n_workers, say)
+    finally:
+        for thing in reversed(own):
+            thing.close()
+    return _write_results(folder, tspec, study, check, trials, n_workers, start, say)
+
+
+def _open_study(
+    spec: TuningSpec,
+    folder: Path,
+    storage: str | None,
+    seed: int | None,
+    trials: int,
+    say: Callable[[str], None],
+) -> Any:
+    """The study of `spec` in its storage: made, or resumed (fingerprint checked).
+
+    Trials left running by an interrupted run are marked failed, the sampler reseeded by the
+    history (a resumed study does not draw its first trials again), and `auto` queued as the
+    first trial (again, if an interrupted run lost it).
+
+    Raises:
+        ConfigurationError: a stored study of other objectives or of another spec.
+    """
+    import optuna
+
+    from smc_pin.campaign import robot_fingerprint, spec_fingerprint
+
     url = storage or f"sqlite:///{(folder / 'study.db').resolve()}"
-    base_seed = tspec.campaign.seed if seed is None else int(seed)
+    base_seed = spec.campaign.seed if seed is None else int(seed)
     fingerprint = spec_fingerprint(
-        {"spec": spec_fingerprint(tspec), "robot": robot_fingerprint(tspec.robot),
+        {"spec": spec_fingerprint(spec), "robot": robot_fingerprint(spec.robot),
          "seed": base_seed}
     )  # fmt: skip
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    directions = [optuna.study.StudyDirection.MINIMIZE] * len(tspec.objective)
+    directions = [optuna.study.StudyDirection.MINIMIZE] * len(spec.objective)
     try:
         study = optuna.create_study(
-            study_name=tspec.name,
-            storage=url,
-            load_if_exists=True,
-            directions=directions,
-            sampler=_sampler(tspec, base_seed),
-        )
+            study_name=spec.name, storage=url, load_if_exists=True, directions=directions,
+            sampler=_sampler(spec, base_seed),
+        )  # fmt: skip
     except ValueError as exc:
-        raise ConfigurationError(f"the stored study {tspec.name!r} does not fit: {exc}") from None
-    if len(study.directions) != len(directions):
-        raise ConfigurationError(
-            f"the stored study {tspec.name!r} has {len(study.directions)} objective(s), the "
-            f"spec {len(directions)}: use another folder or storage"
-        )
-    stored = study.user_attrs.get("spec_fingerprint")
-    if stored is None and study.trials:
-        raise ConfigurationError(
-            f"the stored study {tspec.name!r} in {url} has no spec fingerprint (made by an "
-            "older smc_pin): use another folder or storage"
-        )
-    if stored is not None and stored != fingerprint:
-        raise ConfigurationError(
-            f"the stored study {tspec.name!r} in {url} was made from another spec (fingerprint "
-            f"{stored}, this spec {fingerprint}: its robot files, [campaign], [perturbations], "
-            "[tuning] or seed differ); use another folder or storage, or the spec it was made from"
-        )
+        raise ConfigurationError(f"the stored study {spec.name!r} does not fit: {exc}") from None
+    _check_stored(study, spec, url, fingerprint, len(directions))
     study.set_user_attr("spec_fingerprint", fingerprint)
     for t in study.trials:  # an interrupted run's trials: failed, not resumed
         if t.state == optuna.trial.TrialState.RUNNING:
             study.tell(t.number, state=optuna.trial.TrialState.FAIL)
     # reseeded by the history, so a resumed study does not draw its first trials again
-    study.sampler = _sampler(tspec, base_seed + len(study.trials))
-    auto_params = {p: min(max(1.0, lo), hi) for p, (lo, hi) in tspec.ranges.items()}
+    study.sampler = _sampler(spec, base_seed + len(study.trials))
     waiting = optuna.trial.TrialState.WAITING
-    auto_trial = _auto_trial(study)
-    if auto_trial is None and not any(
+    if _auto_trial(study) is None and not any(
         t.state == waiting and t.user_attrs.get("auto") for t in study.trials
     ):  # the first trial is auto itself, and again if an interrupted run lost it
         if study.trials:
             say("the auto trial did not complete: it is run again")
-        study.enqueue_trial(auto_params, user_attrs={"auto": True})
-    complete = optuna.trial.TrialState.COMPLETE
-    n_done = sum(t.state == complete for t in study.trials)
+        auto = {p: min(max(1.0, lo), hi) for p, (lo, hi) in spec.ranges.items()}
+        study.enqueue_trial(auto, user_attrs={"auto": True})
+    n_done = _complete(study)
     if n_done:
         say(f"{n_done} of {trials} trials already in {url}: resumed")
-    auto_chattering = None if auto_trial is None else auto_trial.user_attrs["summary"]["chattering"]
-    training = episodes_of(tspec.campaign)
-    held_spec = replace(
-        tspec.campaign,
-        seed=tspec.held_out_seed,
-        episodes=tspec.held_out_episodes or tspec.campaign.episodes,
-    )
-    held = episodes_of(held_spec)
-    own: list[Any] = []
-    n_workers = 0
+    return study
+
+
+def _check_stored(study: Any, spec: TuningSpec, url: str, fingerprint: str, n: int) -> None:
+    """Raise unless the stored study was made from this spec, with `n` objectives."""
+    if len(study.directions) != n:
+        raise ConfigurationError(
+            f"the stored study {spec.name!r} has {len(study.directions)} objective(s), the "
+            f"spec {n}: use another folder or storage"
+        )
+    stored = study.user_attrs.get("spec_fingerprint")
+    if stored is None and study.trials:
+        raise ConfigurationError(
+            f"the stored study {spec.name!r} in {url} has no spec fingerprint (made by an "
+            "older smc_pin): use another folder or storage"
+        )
+    if stored is not None and stored != fingerprint:
+        raise ConfigurationError(
+            f"the stored study {spec.name!r} in {url} was made from another spec (fingerprint "
+            f"{stored}, this spec {fingerprint}: its robot files, [campaign], [perturbations], "
+            "[tuning] or seed differ); use another folder or storage, or the spec it was made from"
+        )
+
+
+def _complete(study: Any) -> int:
+    import optuna
+
+    return sum(t.state == optuna.trial.TrialState.COMPLETE for t in study.trials)
+
+
+def _rounds(
+    study: Any,
+    spec: TuningSpec,
+    trials: int,
+    client: Client,
+    n_workers: int,
+    folder: Path,
+    progress: bool,
+    say: Callable[[str], None],
+) -> None:
+    """Ask, run and tell rounds of `spec.batch` trials until `trials` are complete.
+
+    A trial whose task raised is told failed (the study goes on); once as many trials of
+    this call have failed as were asked for, the rounds stop (every task failing would
+    otherwise never end). Asked trials never told (an interruption) are told failed, so a
+    resume does not wait on them; the progress bar is closed either way.
+    """
+    import optuna
+
+    n_done, failed = _complete(study), 0
+    training = episodes_of(spec.campaign)
+    auto = _auto_trial(study)
+    auto_chattering = None if auto is None else auto.user_attrs["summary"]["chattering"]
     pending: list[Any] = []
+    bar = progress_bar(total=trials, initial=min(n_done, trials), desc=spec.name, unit="trial",
+                       disable=not progress)  # fmt: skip
     try:
-        client = client or client_for(scheduler, workers, False, say, own)
-        n_workers = worker_threads(client)
-        bar = tqdm(total=trials, initial=min(n_done, trials), desc=tspec.name, unit="trial",
-                   disable=not progress)  # fmt: skip
-        while n_done < trials:
-            pending = [study.ask() for _ in range(min(tspec.batch, trials - n_done))]
+        while n_done < trials and failed < trials:
+            pending = [study.ask() for _ in range(min(spec.batch, trials - n_done))]
             sets = [
-                {p: t.suggest_float(p, lo, hi, log=True) for p, (lo, hi) in tspec.ranges.items()}
+                {p: t.suggest_float(p, lo, hi, log=True) for p, (lo, hi) in spec.ranges.items()}
                 for t in pending
             ]
             results = _evaluate(client, sets, training, n_workers)
@@ -496,73 +555,122 @@ def tune(
                     trial.set_user_attr("error", f"{type(rows).__name__}: {first}")
                     say(f"trial {trial.number} failed: {type(rows).__name__}: {first}")
                     study.tell(trial, state=optuna.trial.TrialState.FAIL)
+                    failed += 1
                 else:
-                    summary = summarize_rows(rows)
-                    if auto_chattering is None and trial.user_attrs.get("auto"):
-                        auto_chattering = summary.chattering
-                    violation = _spec_violation(tspec, summary, auto_chattering)
-                    trial.set_constraint("violation", violation)  # the samplers read it
-                    trial.set_user_attr("feasible", violation <= 0)
-                    trial.set_user_attr("summary", summary.as_dict())
-                    values = [summary.value(o) for o in tspec.objective]
-                    values = [v if math.isfinite(v) else 1e9 for v in values]
-                    study.tell(trial, values)
+                    auto_chattering = _tell(study, spec, trial, rows, auto_chattering)
                     n_done += 1
                 bar.update(1)
             pending = []
-            _write_study(folder, tspec, study, None, trials)
-        bar.close()
-        candidates = _ranked(study)[: tspec.held_out_candidates]
-        auto = dict.fromkeys(tspec.parameters, 1.0)  # auto itself, whatever the ranges
-        sets = [dict(t.params) for t in candidates] + [auto]
-        say(
-            f"held-out check: {len(candidates)} candidate(s) and auto on {len(held)} episodes "
-            f"of seed {tspec.held_out_seed}"
-        )
-        held_rows = [_rows(r) for r in _evaluate(client, sets, held, n_workers)]
-        train_auto = _rows(_evaluate(client, [auto], training, n_workers)[0])
+            _write_study(folder, spec, study, None, trials)
     finally:
+        bar.close()
         for trial in pending:  # asked but never told: failed, so a resume does not wait on them
             study.tell(trial, state=optuna.trial.TrialState.FAIL)
-        for thing in reversed(own):
-            thing.close()
-    held_auto = summarize_rows(held_rows[-1])
-    train_auto_summary = summarize_rows(train_auto)
-    choice = choose_on_held_out(
-        tspec,
-        [
-            (t.number, t.values[0], summarize_rows(r))
-            for t, r in zip(candidates, held_rows, strict=False)
-        ],
-        held_auto,
+    if failed >= trials and n_done < trials:
+        say(f"{failed} trials of this run failed: the rounds stop with {n_done} complete")
+
+
+def _tell(
+    study: Any, spec: TuningSpec, trial: Any, rows: list[dict[str, Any]], auto_chattering: Any
+) -> Any:
+    """Tell `trial` its figures over its episodes' rows; returns auto's chattering (once known).
+
+    The constraint (feasible ≤ 0) goes to the samplers, the summary and feasibility to the
+    trial's attributes; a NaN objective (nothing ran) is told as 1e9.
+    """
+    summary = summarize_rows(rows)
+    if auto_chattering is None and trial.user_attrs.get("auto"):
+        auto_chattering = summary.chattering
+    violation = _spec_violation(spec, summary, auto_chattering)
+    trial.set_constraint("violation", violation)  # the samplers read it
+    trial.set_user_attr("feasible", violation <= 0)
+    trial.set_user_attr("summary", summary.as_dict())
+    values = [summary.value(o) for o in spec.objective]
+    study.tell(trial, [v if math.isfinite(v) else 1e9 for v in values])
+    return auto_chattering
+
+
+class _HeldOutCheck(NamedTuple):
+    """The held-out check's runs: the candidates, auto there, and auto on the training draws."""
+
+    candidates: list[Any]
+    held_rows: list[list[dict[str, Any]]]
+    train_auto: list[dict[str, Any]]
+
+
+def _held_out(
+    study: Any, spec: TuningSpec, client: Client, n_workers: int, say: Callable[[str], None]
+) -> _HeldOutCheck:
+    """Run the best feasible trials and `auto` on the held-out draws, and `auto` on training.
+
+    Raises:
+        ConfigurationError: a check run's task raised.
+    """
+    candidates = _ranked(study)[: spec.held_out_candidates]
+    auto = dict.fromkeys(spec.parameters, 1.0)  # auto itself, whatever the ranges
+    held_spec = replace(
+        spec.campaign,
+        seed=spec.held_out_seed,
+        episodes=spec.held_out_episodes or spec.campaign.episodes,
     )
-    verdict, checked = choice.verdict, choice.checked
-    kept_auto = choice.number is None
+    held = episodes_of(held_spec)
+    sets = [dict(t.params) for t in candidates] + [auto]
+    say(
+        f"held-out check: {len(candidates)} candidate(s) and auto on {len(held)} episodes "
+        f"of seed {spec.held_out_seed}"
+    )
+    held_rows = [_rows(r) for r in _evaluate(client, sets, held, n_workers)]
+    training = episodes_of(spec.campaign)
+    train_auto = _rows(_evaluate(client, [auto], training, n_workers)[0])
+    return _HeldOutCheck(candidates, held_rows, train_auto)
+
+
+def _write_results(
+    folder: Path,
+    spec: TuningSpec,
+    study: Any,
+    check: _HeldOutCheck,
+    trials: int,
+    n_workers: int,
+    start: float,
+    say: Callable[[str], None],
+) -> TuningResult:
+    """The pick (never worse than `auto` held out), best_gains.toml, study.json, report.md."""
+    import optuna
+
+    candidates, held_rows = check.candidates, check.held_rows
+    held_auto = summarize_rows(held_rows[-1])
+    train_auto = summarize_rows(check.train_auto)
+    choice = choose_on_held_out(
+        spec,
+        [(t.number, t.values[0], summarize_rows(r))
+         for t, r in zip(candidates, held_rows, strict=False)],
+        held_auto,
+    )  # fmt: skip
     pick = next((t for t in candidates if t.number == choice.number), None)
+    auto = dict.fromkeys(spec.parameters, 1.0)
+    best: dict[str, float] = auto
+    held_out: dict[str, TrialSummary] = {"auto": held_auto}
+    train: dict[str, TrialSummary] = {"auto": train_auto}
     if pick is not None and choice.held_out is not None:
-        best_factors: dict[str, float] | None = dict(pick.params)
+        best = dict(pick.params)
         held_out = {"tuned": choice.held_out, "auto": held_auto}
-        train = {"tuned": TrialSummary(**pick.user_attrs["summary"]), "auto": train_auto_summary}
-    else:
-        best_factors = dict(auto)
-        held_out = {"auto": held_auto}
-        train = {"auto": train_auto_summary}
-        if candidates:  # the best trial by training, for the report
-            held_out = {"candidate": summarize_rows(held_rows[0]), **held_out}
-            train = {"candidate": TrialSummary(**candidates[0].user_attrs["summary"]), **train}
-    say(verdict)
-    if best_factors is not None:
-        _write_best_gains(folder, tspec, best_factors, choice.number)
+        train = {"tuned": TrialSummary(**pick.user_attrs["summary"]), "auto": train_auto}
+    elif candidates:  # the best trial by training, for the report
+        held_out = {"candidate": summarize_rows(held_rows[0]), **held_out}
+        train = {"candidate": TrialSummary(**candidates[0].user_attrs["summary"]), **train}
+    say(choice.verdict)
+    _write_best_gains(folder, spec, best, choice.number)
+    complete = optuna.trial.TrialState.COMPLETE
     feasible = sum(1 for t in study.trials if t.state == complete and t.user_attrs.get("feasible"))
     result = TuningResult(
-        folder, best_factors, choice.number, train, held_out,
-        sum(t.state == complete for t in study.trials), feasible,
-        time.perf_counter() - start, n_workers, kept_auto, verdict, tuple(checked),
+        folder, best, choice.number, train, held_out, _complete(study), feasible,
+        time.perf_counter() - start, n_workers, choice.number is None, choice.verdict,
+        tuple(choice.checked),
     )  # fmt: skip
-    _write_study(folder, tspec, study, result, trials)
-    _write_report(folder, tspec, result)
-    written = ", best_gains.toml" if best_factors is not None else ""
-    say(f"wrote {folder / 'study.json'}, report.md{written}")
+    _write_study(folder, spec, study, result, trials)
+    _write_report(folder, spec, result)
+    say(f"wrote {folder / 'study.json'}, report.md, best_gains.toml")
     return result
 
 
