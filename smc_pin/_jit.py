@@ -17,7 +17,7 @@ from typing import Any, TypeVar, cast
 
 import numba
 
-__all__ = ["jit"]
+__all__ = ["jit", "jit_inline"]
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -25,3 +25,12 @@ F = TypeVar("F", bound=Callable[..., Any])
 def jit(fn: F) -> F:
     """Compile `fn` with numba in nopython mode, cached on disk, without the GIL."""
     return cast(F, numba.njit(cache=True, nogil=True, error_model="numpy")(fn))
+
+
+def jit_inline(fn: F) -> F:
+    """`jit`, and inlined into the compiled functions that call it (numba's `inline="always"`).
+
+    For the pieces of one kernel split for reading: the compiled kernel is one function again.
+    Called from Python, it is an ordinary compiled function.
+    """
+    return cast(F, numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")(fn))

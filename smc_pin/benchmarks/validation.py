@@ -18,8 +18,8 @@ of 5 s.
 
 Every cell drives the arm through a drive with a torque-rate limit of 1000 N·m/s (libfranka's
 `kMaxTorqueRate`; Panda: `ActuatorModel.franka()`, 87/12 N·m), applied on the plant's side, and
-every law is built for it (`actuator=`): the rate-aware `auto` for the SMCs, the torque state of
-`TorqueRateLimiter` for the others. Each row reports the controller's own output over the
+every law is built for it (`actuator=`): the rate-aware `auto` for the SMCs, the same
+`TorqueState` for the others. Each row reports the controller's own output over the
 whole run: its max torque rate (worst joint, the start included from the held torque) and the
 share of periods at the rate limit. Beyond the table of engines and sensings (scenario
 `tracking`), on MuJoCo under realistic sensing: the joint scenario at 500 Hz (a UR's direct
@@ -502,7 +502,7 @@ def _markdown(cells: Sequence[ValidationCell], report: dict[str, Any]) -> str:
         "(libfranka's `kMaxTorqueRate`; the Panda: `ActuatorModel.franka()`, 87/12 N·m) on "
         "the plant's side, starting from the torque that holds the arm at q₀, and every law "
         "is built for it: `JointSMC.auto(..., sensor=..., actuator=...)` (the rate-aware "
-        "gains of docs/gains.md), the torque state of `TorqueRateLimiter` for computed "
+        "gains of docs/gains.md), the same `TorqueState` for computed "
         "torque and Slotine–Li. `max rate` is the controller's own output, max abs(Δu)/T "
         "over the whole run and the joints, the first period included (from the held torque); "
         "`at limit` the largest share over the joints of the periods at 1000 N·m/s.",

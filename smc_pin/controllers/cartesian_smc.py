@@ -285,7 +285,7 @@ class CartesianSMC(SlidingModeController, TaskController):
             InputError: on a wrong shape, a NaN or Inf, a non-rotation, or `dt <= 0`.
         """
         task = self.task
-        estimator = self.estimator
+        estimator = self._estimator  # the property's, without its call
         if estimator is not None:  # the reference is checked before the estimator moves
             checked = task.reference(x_d, xdot_d, xddot_d)
             x_d, xdot_d, xddot_d = lead_task_reference(*checked, estimator.lead)

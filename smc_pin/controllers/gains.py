@@ -40,6 +40,8 @@ from smc_pin.robot import Robot
 
 __all__ = [
     "EXTRA_FRICTION_SHARE",
+    "FACTORS",
+    "JOINT_FACTORS",
     "NOISE_SHARE",
     "REACHING_BANDWIDTH",
     "REACHING_VELOCITY",
@@ -419,18 +421,26 @@ def _rigid_torque_rms(regressor: Regressor, q0: np.ndarray, n_samples: int = 32)
 
 # --- the design ----------------------------------------------------------------------------
 _Vector = float | tuple[float, ...]
-_FACTORS = (
+JOINT_FACTORS = (
     "Lambda",
     "Kd_scale",
     "boundary_layer",
     "layer_bandwidth",
     "Gamma_scale",
     "eta0_scale",
+)
+"""The factors of `AutoGains.scaled` on the joint design (`Gamma_scale`, `eta0_scale`: the
+vectors Γ and η̂(0); `Kd_scale`: K_d)."""
+
+FACTORS = (
+    *JOINT_FACTORS,
     "observer_bandwidth",
     "torque_bandwidth",
     "max_reaching_velocity",
     "posture_gain",
 )
+"""Every factor `AutoGains.scaled` takes: the joint design's, the observer's bandwidth, the
+drive's knobs and the task-space posture gain."""
 
 
 def _scale(value: Any, factor: float) -> Any:
@@ -647,10 +657,10 @@ class AutoGains:
         Raises:
             ConfigurationError: an unknown factor (the message lists them).
         """
-        unknown = set(factors) - set(_FACTORS)
+        unknown = set(factors) - set(FACTORS)
         if unknown:
             raise ConfigurationError(
-                f"unknown factors {sorted(unknown)}; known: {', '.join(_FACTORS)}"
+                f"unknown factors {sorted(unknown)}; known: {', '.join(FACTORS)}"
             )
         f = {k: float(v) for k, v in factors.items()}
         observer = self.observer

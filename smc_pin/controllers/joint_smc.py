@@ -237,7 +237,7 @@ class JointSMC(SlidingModeController, JointController):
             InputError: on a wrong shape, a NaN or Inf, or `dt <= 0`.
         """
         h = check_dt(dt)
-        estimator = self.estimator
+        estimator = self._estimator  # the property's, without its call
         if estimator is not None:  # the reference is checked before the estimator moves
             q_d, v_d, a_d = lead_joint_reference(self.robot, q_d, v_d, a_d, estimator.lead)
             q, v = estimator.update(q, v)

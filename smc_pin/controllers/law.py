@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from smc_pin._jit import jit
+from smc_pin._jit import jit, jit_inline
 from smc_pin._validation import as_gain_matrix, as_positive_vector
 from smc_pin.controllers.law_gains import LawGains, LawOptions, LayerSpec, RobustGains
 from smc_pin.controllers.torque_state import TorqueState, _apply_torque_state
@@ -103,7 +103,11 @@ class BoundEstimationLaw:
         self._flags = np.zeros(_N_FLAGS, dtype=np.int64)
         self._work = np.zeros((n, m))
         self._no_inertia = np.zeros((0, 0))
-        self._no_state = (np.zeros((0, n)), np.zeros(0))
+        self._state_arrays = (  # the kernel's view of the torque state (no rows: none)
+            (np.zeros((0, n)), np.zeros(0))
+            if torque_state is None
+            else (torque_state.rows, torque_state.scalars)
+        )
         self._set_gains(gains)
         self._set_layer(gains.layer, opts.inertia_scaled)
         self._set_options(opts, torque_limit)
@@ -287,8 +291,7 @@ class BoundEstimationLaw:
         Raises:
             ConfigurationError: if `M` is not positive definite (nothing is changed).
         """
-        state = self.torque_state
-        rows, scalars = self._no_state if state is None else (state.rows, state.scalars)
+        rows, scalars = self._state_arrays
         status = _torque_kernel(
             Phi, s, dt, out, self._no_inertia if M is None else M, self._mats,
             self._per_param, self._per_joint, self._scalars, self._flags, self._work,
@@ -299,8 +302,8 @@ class BoundEstimationLaw:
         self.saturated = (status & 1) == 1
         self.rate_limited = (status & 2) == 2
         self.feedback_limited = (status & 4) == 4
-        if state is not None:
-            state.rate_limited = self.rate_limited
+        if self.torque_state is not None:
+            self.torque_state.rate_limited = self.rate_limited
         return out
 
 
@@ -435,11 +438,13 @@ def _torque_kernel(
         return -1
     s_fb = _switching(Phi, s, mats, per_param, per_joint, scalars, flags, work)
     status = _feedback(Phi, s, s_fb, mats[_KD], per_param, per_joint, scalars, flags)
+    feed, fb, alpha0 = per_joint[_FEED], per_joint[_FB], per_param[_ALPHA0]
+    nominal, m = flags[_NOMINAL] == 1, Phi.shape[1]
     for j in range(n):  # u = Φ α₀ + feedforward − feedback
-        acc = per_joint[_FEED, j] - per_joint[_FB, j]
-        if flags[_NOMINAL] == 1:
-            for i in range(Phi.shape[1]):
-                acc += Phi[j, i] * per_param[_ALPHA0, i]
+        acc = feed[j] - fb[j]
+        if nominal:
+            for i in range(m):
+                acc += Phi[j, i] * alpha0[i]
         out[j] = acc
     if flags[_HAS_LIMIT] == 1 and _scale_to(out, per_joint[_LIMIT]):
         # the whole vector: clipping joint by joint would break the coupling the torque
@@ -452,7 +457,7 @@ def _torque_kernel(
     return status
 
 
-@jit
+@jit_inline
 def _switching(
     Phi: np.ndarray,
     s: np.ndarray,
@@ -500,7 +505,7 @@ def _switching(
     return s_fb
 
 
-@jit
+@jit_inline
 def _feedback(
     Phi: np.ndarray,
     s: np.ndarray,
@@ -534,7 +539,7 @@ def _feedback(
     return 0
 
 
-@jit
+@jit_inline
 def _scale_to(x: np.ndarray, limit: np.ndarray) -> bool:
     """Scale `x` as a whole vector so that `abs(x_j) <= limit_j`; True if it had to."""
     excess = 0.0
@@ -547,7 +552,7 @@ def _scale_to(x: np.ndarray, limit: np.ndarray) -> bool:
     return True
 
 
-@jit
+@jit_inline
 def _adapt(
     Phi: np.ndarray,
     s_fb: np.ndarray,

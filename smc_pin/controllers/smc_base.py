@@ -285,13 +285,13 @@ class SlidingModeController(Controller):
         `s = q̇ − q̇_r`.
         """
         self.regressor.compute_into(q, v, self._v_r, self._a_r, self._phi)
-        law = self.law
-        if law.torque_rate_limit is not None and not law.held_known:
+        law, state = self.law, self.law.torque_state
+        if state is not None and not state.known:
             # no held torque given: the model's bias torque at the first state
             law.sync(pin.rnea(self._model, self._bias_data, q, v, np.zeros(self.nv)))
         M = None if self._inertia is None else self._inertia.upper(q)
         if self._full_inertia is not None:  # − M(q) ŵ: the acceleration the model misses
-            w_hat = self.estimator.disturbance  # type: ignore[union-attr]
+            w_hat = self._estimator.disturbance  # type: ignore[union-attr]
             np.matmul(self._full_inertia(q), -w_hat, out=law.feedforward)
         self.law.torque(self._phi, self._s, dt, self._tau, M)
         return np.array(self._tau)

@@ -28,7 +28,7 @@ from typing import Protocol
 import numpy as np
 import numpy.typing as npt
 
-from smc_pin._jit import jit
+from smc_pin._jit import jit_inline
 from smc_pin._validation import as_positive_vector, as_vector
 from smc_pin.errors import ConfigurationError
 from smc_pin.robot import Robot
@@ -302,7 +302,7 @@ class TorqueState:
         return self.rate_limited
 
 
-@jit
+@jit_inline
 def _apply_torque_state(out: np.ndarray, rows: np.ndarray, scalars: np.ndarray, dt: float) -> bool:
     """One period of the torque state: `out` (the demand) becomes the torque, held after.
 

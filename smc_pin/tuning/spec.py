@@ -35,6 +35,7 @@ from typing import Any
 
 from smc_pin._toml import read_toml
 from smc_pin.campaign.spec import CampaignSpec
+from smc_pin.controllers.gains import JOINT_FACTORS
 from smc_pin.errors import ConfigurationError
 
 __all__ = [
@@ -63,14 +64,7 @@ OBJECTIVES = (
     "torque_rate",
 )
 #: the `JointSMC` gains searched, each a factor of its `auto` value (docs/tuning.md)
-JOINT_PARAMETERS = (
-    "Lambda",
-    "Kd_scale",
-    "boundary_layer",
-    "layer_bandwidth",
-    "Gamma_scale",
-    "eta0_scale",
-)
+JOINT_PARAMETERS = JOINT_FACTORS
 CARTESIAN_PARAMETERS = (*JOINT_PARAMETERS, "posture_gain")
 #: searched too when the spec's sensing is not exact: the factor of the observer's bandwidth
 OBSERVER_PARAMETER = "observer_bandwidth"
