@@ -42,6 +42,21 @@ class JointReference(NamedTuple):
     a: np.ndarray
 
 
+def _finite_scalar(x: float, name: str) -> float:
+    """Return `x` as a finite float.
+
+    Raises:
+        ConfigurationError: if `x` is not a finite real number.
+    """
+    try:
+        value = float(x)
+    except (TypeError, ValueError):
+        raise ConfigurationError(f"{name} must be a finite number, got {x!r}") from None
+    if not math.isfinite(value):
+        raise ConfigurationError(f"{name} must be a finite number, got {x!r}")
+    return value
+
+
 def check_time(t: float, name: str = "t") -> float:
     """Return the time `t` as a float, checking that it is a finite number [s].
 

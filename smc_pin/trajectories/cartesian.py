@@ -26,7 +26,7 @@ import numpy.typing as npt
 import pinocchio as pin
 
 from smc_pin.errors import ConfigurationError, InputError
-from smc_pin.trajectories.base import check_time
+from smc_pin.trajectories.base import _finite_scalar, check_time
 
 if TYPE_CHECKING:
     from smc_pin.robot import Robot
@@ -87,21 +87,6 @@ class OrientationProfile(Protocol):
 
 
 # --- validation helpers ----------------------------------------------------------------------
-def _finite_scalar(x: float, name: str) -> float:
-    """Return `x` as a finite float.
-
-    Raises:
-        ConfigurationError: if `x` is not a finite real number.
-    """
-    try:
-        value = float(x)
-    except (TypeError, ValueError):
-        raise ConfigurationError(f"{name} must be a finite number, got {x!r}") from None
-    if not math.isfinite(value):
-        raise ConfigurationError(f"{name} must be a finite number, got {x!r}")
-    return value
-
-
 def _positive_scalar(x: float, name: str, unit: str) -> float:
     """Return `x` as a finite positive float.
 

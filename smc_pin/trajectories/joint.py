@@ -10,7 +10,12 @@ import pinocchio as pin
 
 from smc_pin._validation import as_positive_vector
 from smc_pin.errors import ConfigurationError
-from smc_pin.trajectories.base import JointTrajectory, _config_vector, check_time
+from smc_pin.trajectories.base import (
+    JointTrajectory,
+    _config_vector,
+    _finite_scalar,
+    check_time,
+)
 
 __all__ = [
     "PaperTrajectory",
@@ -37,21 +42,6 @@ def _finite_broadcast(x: npt.ArrayLike, n: int, name: str) -> np.ndarray:
     if not np.all(np.isfinite(arr)):
         raise ConfigurationError(f"{name} must be finite, got {arr}")
     return np.array(arr, dtype=float)
-
-
-def _finite_scalar(x: float, name: str) -> float:
-    """Return `x` as a finite float.
-
-    Raises:
-        ConfigurationError: if `x` is not a finite real number.
-    """
-    try:
-        value = float(x)
-    except (TypeError, ValueError):
-        raise ConfigurationError(f"{name} must be a finite number, got {x!r}") from None
-    if not math.isfinite(value):
-        raise ConfigurationError(f"{name} must be a finite number, got {x!r}")
-    return value
 
 
 class PaperTrajectory(JointTrajectory):
