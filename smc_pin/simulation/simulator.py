@@ -374,7 +374,7 @@ class _PositionLimits:
             warnings.warn(
                 f"joint {self._names[k]!r} left its position limits [{lo:.4g}, {hi:.4g}] at "
                 f"t = {t:.4f} s (q = {q[iq]:.4g}); warned once per joint",
-                stacklevel=5,  # check, apply, ControlCycle.run, simulate, its caller
+                stacklevel=6,  # check, apply, ControlCycle.run, run_setup, simulate, its caller
             )
 
 
