@@ -195,7 +195,7 @@ def test_campaign_and_tuning_specs_take_an_identification_file(tmp_path):
     assert np.allclose(law.law.alpha0, reg.parameters(ident.robot()))
     gains = trial_gains(reg, 1e-3, {}, q_ref=robot.home(), sensor=None, cartesian=False,
                         nominal=nominal)  # fmt: skip
-    assert np.allclose(gains["nominal"], reg.parameters(ident.robot()))
+    assert np.allclose(gains.nominal, reg.parameters(ident.robot()))
     # a tuning spec embeds the campaign table: the key passes through
     tuned = TuningSpec.from_dict({"campaign": {**table, "controllers": ["smc"]}}, str(spec_file))
     assert tuned.campaign.identification == spec.identification

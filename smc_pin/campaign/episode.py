@@ -246,7 +246,7 @@ def _identified(path: str, robot: str, robot_sha: str, thread: int) -> tuple[Any
     from smc_pin.identification import Identification
 
     nominal = Identification.load(path, nominal_robot(robot, robot_sha))
-    return nominal, auto_regressor(nominal.nominal, nominal)[0]
+    return nominal, auto_regressor(nominal.nominal, nominal)
 
 
 def identified_nominal(path: str, robot: str, robot_sha: str = "") -> tuple[Any, Any]:
