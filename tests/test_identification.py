@@ -119,6 +119,42 @@ def test_auto_takes_theta0_from_the_identification(ur5_case):
     assert np.allclose(u1, g, atol=1e-6 * np.max(np.abs(g)) + 1e-9)
 
 
+def test_the_nominal_path_refuses_what_is_not_a_model_and_follows_the_sensor(ur5_case):
+    """A vector nominal stays an override; a differenced velocity drops the Coulomb column;
+    the recording interface passes the robot's held torque to the loop."""
+    from smc_pin.controllers import AutoGains
+    from smc_pin.controllers.gains import auto_regressor
+    from smc_pin.errors import ConfigurationError
+    from smc_pin.hardware import SimInterface
+    from smc_pin.identification.session import RecordingInterface
+    from smc_pin.plants import PinocchioPlant
+    from smc_pin.sensing import SensorModel
+
+    robot, _, _, _, (t, q, v, tau) = ur5_case
+    ident = identify(robot, t, q, tau, v=v)
+    reg = SlotineLiRegressor(robot, "base")
+    with pytest.raises(ConfigurationError, match="identified model"):
+        AutoGains.design(reg, 1e-3, nominal=reg.parameters())  # type: ignore[arg-type]
+    alpha = 1.1 * reg.parameters()
+    assert np.array_equal(JointSMC.auto(reg, 1e-3, nominal=alpha).law.alpha0, alpha)
+    realistic = auto_regressor(robot, ident, SensorModel.realistic())
+    assert isinstance(realistic, SlotineLiRegressor)
+    assert realistic.extras == ("armature", "viscous")
+    with SimInterface(PinocchioPlant(robot), robot.home(), pace="free") as sim:
+        rec = RecordingInterface(sim)
+        assert np.array_equal(rec.held_torque(), sim.held_torque())
+    assert getattr(RecordingInterface(_NoHeld(sim)), "held_torque", None) is None
+
+
+class _NoHeld:
+    """A robot that states no held torque (a Franka): only what RecordingInterface reads."""
+
+    def __init__(self, inner):
+        self.control_period = inner.control_period
+        self.compensates_gravity = inner.compensates_gravity
+        self.torque_rate_limit = inner.torque_rate_limit
+
+
 def test_payload_by_the_difference_method():
     robot = _robot()
     truth, fv, fc = _truth(robot)
@@ -205,6 +241,47 @@ def test_campaign_and_tuning_specs_take_an_identification_file(tmp_path):
         CampaignSpec.from_dict(
             {"campaign": {**table, "identification": "nope.json"}}, str(spec_file)
         )
+
+
+def test_a_study_with_an_identification_writes_gains_that_rebuild_its_trials(tmp_path):
+    """best_gains.toml of a tuning over an identified arm: the trials' controller, bit for bit."""
+    from smc_pin.campaign.episode import identified_nominal
+    from smc_pin.controllers import CartesianSMC
+    from smc_pin.controllers.gains_file import read_gains
+    from smc_pin.errors import ConfigurationError
+    from smc_pin.identification import Identification
+    from smc_pin.sensing import SensorModel
+    from smc_pin.tuning import TuningSpec
+    from smc_pin.tuning.evaluate import trial_gains
+    from smc_pin.tuning.study import _write_best_gains
+
+    robot = _robot("double_pendulum")
+    truth = robot.with_scaled_masses(1.2).with_armature(np.full(2, 0.02))
+    t, q, v, tau = _record(robot, truth, np.full(2, 0.05), np.full(2, 0.02), 6.0, 0.01, 3)
+    identify(robot, t, q, tau, v=v).save(tmp_path / "identification.json")
+    (tmp_path / "spec.toml").write_text("")
+    table = {"name": "id", "episodes": 1, "duration": 0.2, "robots": ["double_pendulum"],
+             "controllers": ["smc"], "identification": "identification.json"}  # fmt: skip
+    factors = {"Kd_scale": 1.3, "Gamma_scale": 0.7}
+    for space, kind in (("joint", JointSMC), ("cartesian", CartesianSMC)):
+        spec = TuningSpec.from_dict(
+            {"campaign": {**table, "space": space}}, str(tmp_path / "spec.toml")
+        )
+        _write_best_gains(tmp_path, spec, factors, 4)
+        path = dict(spec.campaign.identification)["double_pendulum"]
+        ident = Identification.load(path, robot)
+        rebuilt = kind.from_gains(robot, tmp_path / "best_gains.toml", nominal=ident)
+        nominal, reg = identified_nominal(path, "double_pendulum", sensor=SensorModel())
+        gains = trial_gains(reg, 1e-3, factors, q_ref=robot.home(), sensor=SensorModel(),
+                            cartesian=space == "cartesian", nominal=nominal)  # fmt: skip
+        # the trials' model: the identified arm (its armature), θ₀ the identified parameters
+        assert np.allclose(rebuilt.robot.model.armature, ident.extra("armature"))
+        assert rebuilt.regressor.describe() == reg.describe()
+        assert np.array_equal(rebuilt.law.alpha0, reg.parameters(ident.robot()))
+        assert np.array_equal(rebuilt.law.alpha0, np.asarray(gains.nominal))
+        assert read_gains(tmp_path / "best_gains.toml").gains == gains  # the trials' design
+        with pytest.raises(ConfigurationError, match="identified arm"):
+            kind.from_gains(robot, tmp_path / "best_gains.toml")  # the URDF's arm: refused
 
 
 def test_identify_cli_end_to_end_on_a_simulated_arm(tmp_path):

@@ -241,17 +241,28 @@ def nominal_regressor(robot: str, robot_sha: str = "") -> SlotineLiRegressor:
 
 
 @functools.lru_cache(maxsize=8)
-def _identified(path: str, robot: str, robot_sha: str, thread: int) -> tuple[Any, Any]:
+def _identified(
+    path: str, robot: str, robot_sha: str, velocity: str, thread: int
+) -> tuple[Any, Any]:
     from smc_pin.controllers.gains import auto_regressor
     from smc_pin.identification import Identification
+    from smc_pin.sensing import SensorModel
 
     nominal = Identification.load(path, nominal_robot(robot, robot_sha))
-    return nominal, auto_regressor(nominal.nominal, nominal)
+    sensor = SensorModel(velocity=velocity)  # auto_regressor reads its velocity only
+    return nominal, auto_regressor(nominal.nominal, nominal, sensor)
 
 
-def identified_nominal(path: str, robot: str, robot_sha: str = "") -> tuple[Any, Any]:
-    """The identification of `path` and the regressor with its extras (cached per thread)."""
-    return _identified(path, robot, robot_sha, threading.get_ident())
+def identified_nominal(
+    path: str, robot: str, robot_sha: str = "", sensor: SensorModel | None = None
+) -> tuple[Any, Any]:
+    """The identification of `path` and the regressor with its extras (cached per thread).
+
+    The regressor is `auto`'s for it (`auto_regressor`): the identified arm, without the
+    Coulomb column when `sensor` differences positions for the velocity.
+    """
+    velocity = "measured" if sensor is None else sensor.velocity
+    return _identified(path, robot, robot_sha, velocity, threading.get_ident())
 
 
 def plant_robot(ep: Episode, robot: Robot) -> Robot:
@@ -406,10 +417,11 @@ def run_episode(ep: Episode, controller: ControllerFactory | None = None) -> dic
             reference = SinusoidTrajectory(q_ref, 0.4, 0.25, model=robot.model)
         error = np.full(robot.nv, ep.initial_error_rad)
         q0 = np.asarray(pin.integrate(robot.model, q_ref, error))
-        reg = nominal_regressor(ep.robot, ep.robot_sha)
-        nominal = None
-        if ep.identification:
-            nominal, reg = identified_nominal(ep.identification, ep.robot, ep.robot_sha)
+        nominal, reg = (
+            identified_nominal(ep.identification, ep.robot, ep.robot_sha, sensor)
+            if ep.identification
+            else (None, nominal_regressor(ep.robot, ep.robot_sha))
+        )
         setup = EpisodeSetup(ep, robot, reg, q_ref, sensor, actuator, nominal)
         law, estimator = factory(setup)
         friction = (

@@ -42,7 +42,7 @@ from smc_pin.controllers.task_space import (
 )
 from smc_pin.controllers.torque_state import ActuatorSpec, DriveSpec, resolve_actuator
 from smc_pin.errors import InputError
-from smc_pin.regressor import Regressor, SlotineLiRegressor
+from smc_pin.regressor import Regressor
 from smc_pin.robot import Robot
 
 __all__ = ["CartesianSMC", "task_space_gains"]
@@ -212,17 +212,18 @@ class CartesianSMC(SlidingModeController, TaskController):
         )  # fmt: skip
 
     @classmethod
-    def from_gains(cls, regressor: Regressor | Robot, path: str | Path) -> CartesianSMC:
+    def from_gains(
+        cls, regressor: Regressor | Robot, path: str | Path, *, nominal: object = None
+    ) -> CartesianSMC:
         """The controller of a gains file (`smc-pin tune`'s `best_gains.toml`).
 
-        As `JointSMC.from_gains`; the file names the frame and the mode.
+        As `JointSMC.from_gains` (`nominal` included); the file names the frame and the mode.
 
         Raises:
             ConfigurationError: a file for another controller or regressor, or malformed.
         """
-        if isinstance(regressor, Robot):
-            regressor = SlotineLiRegressor(regressor, "base")
         file = read_gains(path)
+        regressor = file.regressor_for(regressor, nominal)
         file.check(cls.__name__, regressor)
         task = file.task or {}
         return cls.from_auto_gains(regressor, str(task["frame"]), str(task["mode"]), file.gains)

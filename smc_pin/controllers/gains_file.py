@@ -28,6 +28,9 @@ regressor = "SlotineLiRegressor"
 basis = "base"
 extras = ["armature", "viscous", "coulomb"]
 coulomb_epsilon = 0.05
+
+[notes]                    # optional, free-form: how the gains were found
+identification = "..."     # the identification the trials' model was (`regressor_for`)
 ```
 
 A file that names its regressor is read only with that regressor (`GainsFile.check`): two
@@ -46,10 +49,10 @@ from typing import Any
 import numpy as np
 
 from smc_pin._toml import read_toml
-from smc_pin.controllers.gains import AutoGains, ObserverGains
+from smc_pin.controllers.gains import AutoGains, ObserverGains, identified_arm
 from smc_pin.controllers.law_gains import RobustGains
 from smc_pin.errors import ConfigurationError
-from smc_pin.regressor import Regressor
+from smc_pin.regressor import Regressor, SlotineLiRegressor
 from smc_pin.robot import Robot
 
 __all__ = ["KINDS", "GainsFile", "constructor_gains", "read_gains", "write_gains"]
@@ -112,6 +115,48 @@ class GainsFile:
     def observer(self) -> ObserverGains | None:
         """The observer in front of the law, or None."""
         return self.gains.observer
+
+    def regressor_for(self, regressor: Regressor | Robot, nominal: object = None) -> Regressor:
+        """The regressor the file's gains belong to: `regressor`, or built on a `Robot`.
+
+        On a `Robot` (or on the identified arm of `nominal`, an `Identification` or its
+        `.robot()`, as for `JointSMC.auto(..., nominal=...)`): a `SlotineLiRegressor` of the
+        basis, extras and Coulomb ε the file records (a base-basis one without extras for a
+        file that records none). A tuned study with an identification (the trials' controller
+        the identified arm's) is rebuilt so: `from_gains(robot, path, nominal=identification)`.
+
+        Raises:
+            ConfigurationError: a `nominal` beside a `Regressor` (the regressor is the model
+                then), none for a file whose notes name the identification it was tuned with,
+                an identified arm of another structure, or a file that records another
+                regressor class (give that regressor).
+        """
+        if not isinstance(regressor, Robot):
+            if nominal is not None:
+                raise ConfigurationError(
+                    "nominal is for a Robot (the regressor is built on its identified arm); a "
+                    "Regressor given is the controller's model as it is"
+                )
+            return regressor
+        tuned_with = self.notes.get("identification")
+        if tuned_with and nominal is None:
+            raise ConfigurationError(
+                f"the gains were tuned on the identified arm of {tuned_with}: give "
+                "nominal=Identification.load(that file) (or the identified regressor)"
+            )
+        arm = identified_arm(nominal, regressor)
+        recorded = self.regressor or {"regressor": "SlotineLiRegressor", "basis": "base"}
+        if recorded.get("regressor") != "SlotineLiRegressor":
+            raise ConfigurationError(
+                f"the gains file is for the regressor {recorded}: build that regressor and "
+                "give it in place of the robot"
+            )
+        robot, basis = regressor if arm is None else arm, str(recorded.get("basis", "base"))
+        extras = tuple(recorded.get("extras", ()))
+        if "coulomb_epsilon" in recorded:
+            eps = float(recorded["coulomb_epsilon"])
+            return SlotineLiRegressor(robot, basis, extras, coulomb_epsilon=eps)
+        return SlotineLiRegressor(robot, basis, extras)
 
     def check(self, kind: str, regressor: Regressor) -> None:
         """Raise unless the file is for a `kind` on `regressor`.

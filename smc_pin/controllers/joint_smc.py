@@ -21,7 +21,7 @@ from smc_pin.controllers.legacy import apply_moved, sort_moved, with_layer
 from smc_pin.controllers.reaching import ReachingGovernor, ReachingSpec
 from smc_pin.controllers.smc_base import SlidingModeController
 from smc_pin.controllers.torque_state import ActuatorSpec, DriveSpec
-from smc_pin.regressor import Regressor, SlotineLiRegressor
+from smc_pin.regressor import Regressor
 from smc_pin.robot import Robot
 
 __all__ = ["REACHING_RATE_SHARE", "JointSMC"]
@@ -180,21 +180,25 @@ class JointSMC(SlidingModeController, JointController):
         )  # fmt: skip
 
     @classmethod
-    def from_gains(cls, regressor: Regressor | Robot, path: str | Path) -> JointSMC:
+    def from_gains(
+        cls, regressor: Regressor | Robot, path: str | Path, *, nominal: object = None
+    ) -> JointSMC:
         """The controller of a gains file (`smc-pin tune`'s `best_gains.toml`).
 
         Args:
-            regressor: the regressor the gains were tuned with, or a `Robot` (a base-basis
-                `SlotineLiRegressor` is built, as `auto` and `smc-pin tune` do).
+            regressor: the regressor the gains were tuned with, or a `Robot` (a
+                `SlotineLiRegressor` of the basis and extras the file records is built, as
+                `auto` and `smc-pin tune` do: `GainsFile.regressor_for`).
             path: the file (see `smc_pin.controllers.gains_file`): its `AutoGains`, the
                 `[observer]` (if any) the controller's `StateObserver`.
+            nominal: with a `Robot`, the identification the gains were tuned with (a study
+                whose campaign names one): the regressor is then built on its identified arm.
 
         Raises:
             ConfigurationError: a file for another controller or regressor, or malformed.
         """
-        if isinstance(regressor, Robot):
-            regressor = SlotineLiRegressor(regressor, "base")
         file = read_gains(path)
+        regressor = file.regressor_for(regressor, nominal)
         file.check(cls.__name__, regressor)
         return cls.from_auto_gains(regressor, file.gains)
 

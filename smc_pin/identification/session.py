@@ -10,6 +10,7 @@ noise of `torque_noise` [N·m] is added, as a torque sensor would).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from types import TracebackType
 from typing import Any, NamedTuple
 
@@ -87,6 +88,16 @@ class RecordingInterface:
     def actuator_model(self) -> ActuatorModel:
         """The robot's, passed through."""
         return self.inner.actuator_model()
+
+    @property
+    def held_torque(self) -> Callable[[], np.ndarray]:
+        """The robot's `held_torque` where it has one (`SimInterface`), for `ControlLoop`.
+
+        Raises:
+            AttributeError: the robot has none (the loop then falls back as for the robot).
+        """
+        held: Callable[[], np.ndarray] = getattr(self.inner, "held_torque")  # noqa: B009
+        return held
 
     def write(self, tau: npt.ArrayLike) -> None:
         """Passed through."""

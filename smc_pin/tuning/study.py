@@ -680,24 +680,34 @@ def _write_best_gains(
     """best_gains.toml: the picked gains (or auto's) for the spec's robot, sensing and drive.
 
     The gains of the trials' own controllers (`trial_gains`, the spec's actuator included):
-    `JointSMC.from_gains` / `CartesianSMC.from_gains` rebuild the controller the trial ran.
+    `JointSMC.from_gains` / `CartesianSMC.from_gains` rebuild the controller the trial ran
+    (with the campaign's identification of the robot, `nominal=` that identification: the
+    trials' model is its identified arm, the file's notes name it).
     """
     from smc_pin.campaign import nominal_regressor, nominal_robot, robot_fingerprint
+    from smc_pin.campaign.episode import identified_nominal
     from smc_pin.sensing import ActuatorModel, SensorModel
 
     sha = robot_fingerprint(spec.robot)
     robot = nominal_robot(spec.robot, sha)
-    reg = nominal_regressor(spec.robot, sha)
     camp = spec.campaign
     sensor = SensorModel.realistic() if "realistic" in camp.sensing else SensorModel()
+    identification = dict(camp.identification).get(spec.robot, "")
+    nominal, reg = (
+        identified_nominal(identification, spec.robot, sha, sensor)
+        if identification
+        else (None, nominal_regressor(spec.robot, sha))
+    )
     cartesian = camp.space == "cartesian"
     gains = trial_gains(
         reg, camp.control_dt, factors, q_ref=robot.home(), sensor=sensor, cartesian=cartesian,
-        actuator=ActuatorModel.named(camp.actuator),
+        actuator=ActuatorModel.named(camp.actuator), nominal=nominal,
     )  # fmt: skip
     task = {"frame": robot.end_effector_frame, "mode": "pose"} if cartesian else None
     picked = {"trial": number} if number is not None else {"kept": "auto"}
     notes = {"spec": spec.name, **picked, **{f"factor_{k}": v for k, v in factors.items()}}
+    if identification:
+        notes["identification"] = identification
     kind = "CartesianSMC" if cartesian else "JointSMC"
     write_gains(
         folder / "best_gains.toml",
