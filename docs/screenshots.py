@@ -16,7 +16,8 @@ run and the camera framed on what the picture is about, rendered by headless Chr
 - docs/img/report_campaign.png: the campaign's report page at its distributions;
 
 and the sample pages docs/reports/*.html (`smc-pin report` of docs/campaign_panda-1000,
-docs/validation.json, docs/tuning_xarm7_study.json and a track run). `measure` says what
+docs/validation.json, docs/tuning_xarm7_study.json, a track run and a 10 s
+`smc-pin identify --interface sim` of ur5). `measure` says what
 tests/test_screenshots.py checks: the robot's share of the view height and of its pixels,
 the path's share of the view width and the width of its lines.
 """
@@ -281,6 +282,10 @@ def sample_reports() -> list[Path]:
             argv += ["--trajectory", "circle", "--payload", "1", "--quiet", "--no-html"]
             main([*argv, "--out", "out/track"])
             written.append(write_report("out/track", out=REPORTS / "run.html"))
+            argv = ["identify", "--robot", "ur5", "--interface", "sim", "--plant", "mujoco"]
+            argv += ["--sim-pace", "free", "--duration", "10", "--quiet", "--no-report"]
+            main([*argv, "--out", "out/identify-ur5"])
+            written.append(write_report("out/identify-ur5", out=REPORTS / "identification.html"))
         finally:
             os.chdir(here)
     for page in written:

@@ -92,7 +92,12 @@ def test_physically_consistent_model_urdf_and_file_round_trip(ur5_case, tmp_path
     saved = ident.save(tmp_path / "identification.json", {"targets": []})
     again = type(ident).load(saved, robot)
     assert np.allclose(again.predict(q[:50], v[:50], v[:50]), ident.predict(q[:50], v[:50], v[:50]))
-    assert json.loads(saved.read_text())["targets"] == []
+    stored = json.loads(saved.read_text())
+    assert stored["targets"] == []
+    assert stored["model"]["robot"]["urdf"] == "ur5"  # a known robot by name: no local path
+    by_name = type(ident).load(saved)  # the nominal robot found again from the file alone
+    head = (q[:50], v[:50], v[:50])
+    assert np.allclose(by_name.predict(*head), ident.predict(*head))
 
 
 def test_auto_takes_theta0_from_the_identification(ur5_case):
@@ -300,6 +305,7 @@ def test_identify_cli_end_to_end_on_a_simulated_arm(tmp_path):
     assert {"name", "value", "limit", "unit", "met"} <= set(report["targets"][0])
     assert len(report["held_out"]["rms_error"]) == 6 and report["robot"] == "ur5"
     assert report["method"].startswith("weighted least squares")
+    assert report["command"] == "smc-pin " + " ".join(argv)  # the page shows how to rerun it
     ident = Identification.load(out / "identification.json")
     assert ident.physically_consistent
     # better than the URDF's model on every joint even from 8 s

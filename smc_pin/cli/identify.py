@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import shlex
 import sys
 import time
 import warnings
@@ -189,6 +190,7 @@ def identify_command(args: argparse.Namespace) -> int:
         records[-1].save(str(out / ("train.npz" if k == 0 else "held_out.npz")))
     report: dict[str, Any] = {
         "robot": robot.name,
+        "command": shlex.join(["smc-pin", *getattr(args, "argv", [])]),  # to run it again
         "interface": args.interface,
         "torque": "tau_J" if args.interface == "franka" else "the torque on the simulated joints",
         "excitation_s": args.duration,

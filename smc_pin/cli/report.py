@@ -1,7 +1,7 @@
 """`smc-pin report DIR`: one self-contained report.html of a results folder.
 
-The commands that write a results folder (`run`, `track`, `campaign`, `tune`, `validate`)
-write its page at their end too (`write_folder_report`; `--no-report` to skip it).
+The commands that write a results folder (`run`, `track`, `campaign`, `tune`, `validate`,
+`identify`) write its page at their end too (`write_folder_report`; `--no-report` to skip it).
 """
 
 from __future__ import annotations

@@ -325,7 +325,7 @@ class Identification:
         model = {
             "robot": {
                 "name": robot.name,
-                "urdf": None if robot.urdf_path is None else str(robot.urdf_path),
+                "urdf": _urdf_spec(robot),
                 "locked_joints": dict(robot.locked_joints),
                 "joints": robot.joint_names,
             },
@@ -425,6 +425,20 @@ class Identification:
             )
         except (KeyError, TypeError, ValueError) as exc:
             raise InputError(f"{path}: malformed identification ({exc!r})") from None
+
+
+def _urdf_spec(robot: Robot) -> str | None:
+    """What `load_robot` takes to load `robot` again (None without a URDF).
+
+    Its name for a robot known by name on its own URDF (no local path in the file), else its
+    URDF's path.
+    """
+    if robot.urdf_path is None:
+        return None
+    known = known_robots().get(robot.name)
+    if known is not None and Path(known.urdf).resolve() == Path(robot.urdf_path).resolve():
+        return robot.name
+    return str(robot.urdf_path)
 
 
 def _load_nominal(stored: Mapping[str, Any]) -> Robot:
