@@ -31,19 +31,21 @@ from smc_pin.identification.plant import PAYLOAD_COM, drive_plant
 
 __all__ = ["add_parser", "identify_command"]
 
+_DESCRIPTION = (
+    "Plan an excitation (a Fourier series per joint optimised for the condition number), check "
+    "it with the pre-flight, track it with JointSMC.auto through the robot loop, identify the "
+    "base parameters with the controller's regressor (rotor inertia and friction included), "
+    "validate on a second excitation, and write identified.urdf (or payload.json), "
+    "identification.json, residuals.png and report.html."
+)
+
 
 def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Register `identify`."""
     parser = subparsers.add_parser(
         "identify",
         help="identify the arm (or its payload) from an optimised excitation",
-        description=(
-            "Plan an excitation (a Fourier series per joint optimised for the condition "
-            "number), check it with the pre-flight, track it with JointSMC.auto through the "
-            "robot loop, identify the base parameters with the controller's regressor (rotor "
-            "inertia and friction included), validate on a second excitation, and write "
-            "identified.urdf (or payload.json), identification.json and residuals.png."
-        ),
+        description=_DESCRIPTION,
     )
     parser.add_argument("--robot", required=True, help="the arm's URDF, or a name of `robots`")
     parser.add_argument("--interface", choices=("sim", "franka"), default="sim")
