@@ -27,7 +27,7 @@ from smc_pin._jit import jit
 from smc_pin._validation import as_gain_matrix, as_vector, check_dt
 from smc_pin.controllers.base import TaskAttribute, TaskController
 from smc_pin.controllers.estimator import StateEstimator, lead_task_reference
-from smc_pin.controllers.gains import AutoGains, SensorSpec, posture_gain
+from smc_pin.controllers.gains import AutoGains, SensorSpec, auto_nominal, posture_gain
 from smc_pin.controllers.gains_file import read_gains
 from smc_pin.controllers.law_gains import LawGains, LawOptions
 from smc_pin.controllers.legacy import apply_moved, law_gains_of, sort_moved
@@ -42,7 +42,7 @@ from smc_pin.controllers.task_space import (
 )
 from smc_pin.controllers.torque_state import ActuatorSpec, DriveSpec, resolve_actuator
 from smc_pin.errors import InputError
-from smc_pin.regressor import Regressor, SlotineLiRegressor
+from smc_pin.regressor import Regressor
 from smc_pin.robot import Robot
 
 __all__ = ["CartesianSMC", "task_space_gains"]
@@ -159,18 +159,20 @@ class CartesianSMC(SlidingModeController, TaskController):
         `SensorModel`) builds the delay-compensating observer in, as for `JointSMC.auto`;
         `actuator` makes it rate-aware, as there, with one Λ in task space (the smallest of
         the joints') and, in place of the joint reaching governor, the feedback torque bounded
-        at `τ̇_max,j / (2 k_j)` per joint.
+        at `τ̇_max,j / (2 k_j)` per joint. `nominal` may be an identified model (an
+        `Identification` or its `.robot()`), as for `JointSMC.auto`.
 
         Raises:
             ConfigurationError: an unknown override (the message lists the allowed ones).
         """
-        if isinstance(regressor, Robot):
-            regressor = SlotineLiRegressor(regressor, "base")
+        regressor, arm = auto_nominal(regressor, overrides, sensor)
         dt = check_dt(control_dt, "control_dt")
         q_ref = overrides.pop("q_ref", None)
         estimator = overrides.pop("estimator", _DESIGNED)
         task = {k: overrides.pop(k) for k in _TASK_FIELDS[:-1] if k in overrides}
-        design = AutoGains.design(regressor, dt, q_ref=q_ref, sensor=sensor, actuator=actuator)
+        design = AutoGains.design(
+            regressor, dt, q_ref=q_ref, sensor=sensor, actuator=actuator, nominal=arm
+        )
         gains = design.for_task_space().overridden(
             overrides, also=("estimator", "q_ref", *_TASK_FIELDS)
         )
@@ -210,17 +212,18 @@ class CartesianSMC(SlidingModeController, TaskController):
         )  # fmt: skip
 
     @classmethod
-    def from_gains(cls, regressor: Regressor | Robot, path: str | Path) -> CartesianSMC:
+    def from_gains(
+        cls, regressor: Regressor | Robot, path: str | Path, *, nominal: object = None
+    ) -> CartesianSMC:
         """The controller of a gains file (`smc-pin tune`'s `best_gains.toml`).
 
-        As `JointSMC.from_gains`; the file names the frame and the mode.
+        As `JointSMC.from_gains` (`nominal` included); the file names the frame and the mode.
 
         Raises:
             ConfigurationError: a file for another controller or regressor, or malformed.
         """
-        if isinstance(regressor, Robot):
-            regressor = SlotineLiRegressor(regressor, "base")
         file = read_gains(path)
+        regressor = file.regressor_for(regressor, nominal)
         file.check(cls.__name__, regressor)
         task = file.task or {}
         return cls.from_auto_gains(regressor, str(task["frame"]), str(task["mode"]), file.gains)

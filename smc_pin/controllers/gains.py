@@ -17,7 +17,7 @@ import math
 import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, NamedTuple, Protocol
+from typing import Any, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 import numpy.typing as npt
@@ -47,12 +47,17 @@ __all__ = [
     "REACHING_VELOCITY",
     "TORQUE_BANDWIDTH",
     "AutoGains",
+    "NominalModel",
     "ObserverGains",
     "RateAwareDesign",
     "SensorSpec",
     "auto_estimator",
     "auto_joint_gains",
+    "auto_nominal",
+    "auto_regressor",
     "extra_parameter_scales",
+    "identified_arm",
+    "nominal_parameters",
     "observer_bandwidth",
     "observer_noise_gains",
     "parameter_scales",
@@ -100,6 +105,108 @@ class SensorSpec(Protocol):
     @property
     def delay_periods(self) -> int:
         """Control periods between a torque's computation and its landing."""
+
+
+@runtime_checkable
+class NominalModel(Protocol):
+    """What `auto(..., nominal=...)` reads of an identified model (`Identification` has it)."""
+
+    def robot(self) -> Robot:
+        """The identified arm: its inertias, armature and friction (`Robot.with_friction`)."""
+        ...
+
+
+def identified_arm(nominal: object, robot: Robot | None = None) -> Robot | None:
+    """The arm an identified `nominal` stands for: a `NominalModel`'s `.robot()`, a `Robot`.
+
+    None for anything else (None, `"urdf"`, a vector: the nominal parameters themselves).
+
+    Raises:
+        ConfigurationError: with `robot`, an identified arm that is not `robot`'s (its joints
+            and their placements).
+    """
+    if isinstance(nominal, NominalModel) and callable(nominal.robot):
+        nominal = nominal.robot()
+    if not isinstance(nominal, Robot):
+        return None
+    if robot is not None:  # the same arm, or ConfigurationError
+        SlotineLiRegressor(robot, "standard", ("armature",)).standard_parameters(nominal)
+    return nominal
+
+
+def auto_regressor(
+    regressor: Regressor | Robot,
+    nominal: NominalModel | Robot | None = None,
+    sensor: SensorSpec | None = None,
+) -> Regressor:
+    """The regressor `auto` builds, for an identified `nominal` the identified arm's.
+
+    A `Robot` given as `regressor` gets a base-basis `SlotineLiRegressor`. With `nominal` a
+    `Robot` or a `NominalModel` (an `Identification`), that `Robot` (of the identified arm's
+    structure) is replaced by the identified arm itself, with the extras it knows (armature
+    where it has some, viscous and Coulomb friction where it knows them): the whole design of
+    `auto` (`K_d = k M(q)`, the observer, the rate-aware gains) then takes the identified
+    inertia, rotor inertia included (with the URDF's inertia under the identified θ₀, xarm7 and
+    z1 went unstable against a rate-limited drive; with the identified one they track to
+    0.01°, docs/identification.md), and θ₀ (`AutoGains.design(..., nominal=...)`) is the
+    regressor's parameters of it. A `Regressor` given as `regressor` is kept (θ₀ only). Except
+    the Coulomb column when `sensor` measures no velocity (`velocity="difference"`): its
+    `tanh(v̂/ε)` of a velocity differenced from encoder steps flips `±F_c` on noise, a limit
+    cycle against a rate-limited drive (docs/identification.md).
+
+    Raises:
+        ConfigurationError: the identified arm is not the `Robot`'s in structure.
+    """
+    if not isinstance(regressor, Robot):
+        return regressor
+    identified = identified_arm(nominal, regressor)
+    if identified is None:
+        return SlotineLiRegressor(regressor, "base")
+    extras = [
+        name
+        for name, known in (
+            ("armature", bool(np.any(np.asarray(identified.model.armature) != 0.0))),
+            ("viscous", identified.viscous_friction is not None),
+            (
+                "coulomb",
+                identified.coulomb_friction is not None
+                and getattr(sensor, "velocity", "measured") != "difference",
+            ),
+        )
+        if known
+    ]
+    return SlotineLiRegressor(identified, "base", extras)
+
+
+def auto_nominal(
+    regressor: Regressor | Robot, overrides: dict[str, Any], sensor: SensorSpec | None
+) -> tuple[Regressor, Robot | None]:
+    """`auto`'s regressor and identified arm, from the `nominal` among its `overrides`.
+
+    An identified `nominal` (`identified_arm`) is taken out of `overrides` (in place): it is
+    `AutoGains.design`'s `nominal`, the arm `auto_regressor` builds on; a vector stays an
+    override of the design's `nominal` field.
+    """
+    arm = identified_arm(overrides.get("nominal"))
+    if arm is not None:
+        del overrides["nominal"]
+    return auto_regressor(regressor, arm, sensor), arm
+
+
+def nominal_parameters(regressor: Regressor, nominal: NominalModel | Robot | None) -> np.ndarray:
+    """α₀ `(m,)`: the regressor's parameters of its own arm, or of an identified `nominal`.
+
+    Raises:
+        ConfigurationError: a `nominal` that is not an identified model (a vector is an
+            override of `AutoGains.nominal`), or an arm of another structure.
+    """
+    arm = identified_arm(nominal)
+    if nominal is not None and arm is None:
+        raise ConfigurationError(
+            "nominal must be an identified model (an Identification, a NominalModel, or the "
+            f"identified Robot), got {type(nominal).__name__}; a vector is AutoGains.nominal"
+        )
+    return np.asarray(regressor.parameters(arm), dtype=float)
 
 
 def observer_bandwidth(control_dt: float) -> float:
@@ -544,6 +651,7 @@ class AutoGains:
         q_ref: npt.ArrayLike | None = None,
         sensor: SensorSpec | None = None,
         actuator: ActuatorSpec | None = None,
+        nominal: NominalModel | Robot | None = None,
     ) -> AutoGains:
         """Every gain from the model, the control period `T` [s], the sensor and the drive.
 
@@ -554,7 +662,7 @@ class AutoGains:
           `k = min(500, 0.5 / T)` [1/s]: the same bandwidth on every joint, whatever its inertia;
         - boundary layer `φ = 0.02` [rad/s] on every joint, widened online so that the
           switching term adds at most `min(400, 0.4 / T)` [1/s] of bandwidth;
-        - nominal parameters from the controller's URDF; η̂ bounds `abs(α − α₀)`;
+        - α₀ of the URDF or of an identified `nominal` (an arm); η̂ bounds `abs(α − α₀)`;
         - `η̂(0)_i = 0.02 a_i` and `Γ_i = a_i / (c_i φ)`, `a_i = max(abs(α₀_i), 1e-3 max abs(α₀))`
           the parameter's scale (the extras of a `SlotineLiRegressor`: `extra_parameter_scales`)
           and `c_i` the RMS of column i of Φ near `q_ref`;
@@ -576,9 +684,8 @@ class AutoGains:
             ConfigurationError: a sensor or drive of the wrong kind, or no rate-aware design
                 that fits the drive (`rate_aware_design`).
         """
-        dt = float(control_dt)
-        robot = regressor.robot
-        alpha0 = regressor.parameters()
+        dt, robot = float(control_dt), regressor.robot
+        alpha0 = nominal_parameters(regressor, nominal)
         scale = extra_parameter_scales(regressor, parameter_scales(alpha0), q_ref)
         cols = np.maximum(regressor_column_scales(regressor, q_ref), 1e-9)
         phi = 0.02

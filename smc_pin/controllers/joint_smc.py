@@ -13,7 +13,7 @@ import pinocchio as pin
 from smc_pin._validation import as_vector, check_dt
 from smc_pin.controllers.base import JointController
 from smc_pin.controllers.estimator import StateEstimator, lead_joint_reference
-from smc_pin.controllers.gains import AutoGains, SensorSpec
+from smc_pin.controllers.gains import AutoGains, SensorSpec, auto_nominal
 from smc_pin.controllers.gains_file import read_gains
 from smc_pin.controllers.joint_reference import JointReference
 from smc_pin.controllers.law_gains import LawGains, LawOptions, LayerSpec, RobustGains
@@ -21,7 +21,7 @@ from smc_pin.controllers.legacy import apply_moved, sort_moved, with_layer
 from smc_pin.controllers.reaching import ReachingGovernor, ReachingSpec
 from smc_pin.controllers.smc_base import SlidingModeController
 from smc_pin.controllers.torque_state import ActuatorSpec, DriveSpec
-from smc_pin.regressor import Regressor, SlotineLiRegressor
+from smc_pin.regressor import Regressor
 from smc_pin.robot import Robot
 
 __all__ = ["REACHING_RATE_SHARE", "JointSMC"]
@@ -140,18 +140,23 @@ class JointSMC(SlidingModeController, JointController):
                 `boundary_layer`, `robust`, `nominal`, `torque_limit`, ...), `estimator` (the
                 controller's, in place of the designed observer), or `q_ref`, the
                 configuration `(nq,)` at which the inertia is taken (default: neutral).
-                Overrides win.
+                Overrides win. `nominal` may also be an identified model
+                (`smc_pin.identification.Identification`, or its `.robot()`): the controller's
+                model is then the identified arm, its extras included (`auto_regressor`), and
+                θ₀ and the gains' scales follow it (`AutoGains.design(..., nominal=...)`).
 
         Raises:
-            ConfigurationError: an unknown override (the message lists the allowed ones), or
-                a design that does not fit (`AutoGains.design`).
+            ConfigurationError: an unknown override (the message lists the allowed ones), a
+                design that does not fit (`AutoGains.design`), or an identified model of
+                another arm.
         """
-        if isinstance(regressor, Robot):
-            regressor = SlotineLiRegressor(regressor, "base")
+        regressor, arm = auto_nominal(regressor, overrides, sensor)
         dt = check_dt(control_dt, "control_dt")
         q_ref = overrides.pop("q_ref", None)
         estimator = overrides.pop("estimator", _DESIGNED)
-        gains = AutoGains.design(regressor, dt, q_ref=q_ref, sensor=sensor, actuator=actuator)
+        gains = AutoGains.design(
+            regressor, dt, q_ref=q_ref, sensor=sensor, actuator=actuator, nominal=arm
+        )
         gains = gains.overridden(overrides, also=("estimator", "q_ref"))
         return cls.from_auto_gains(regressor, gains, estimator=estimator)
 
@@ -175,21 +180,25 @@ class JointSMC(SlidingModeController, JointController):
         )  # fmt: skip
 
     @classmethod
-    def from_gains(cls, regressor: Regressor | Robot, path: str | Path) -> JointSMC:
+    def from_gains(
+        cls, regressor: Regressor | Robot, path: str | Path, *, nominal: object = None
+    ) -> JointSMC:
         """The controller of a gains file (`smc-pin tune`'s `best_gains.toml`).
 
         Args:
-            regressor: the regressor the gains were tuned with, or a `Robot` (a base-basis
-                `SlotineLiRegressor` is built, as `auto` and `smc-pin tune` do).
+            regressor: the regressor the gains were tuned with, or a `Robot` (a
+                `SlotineLiRegressor` of the basis and extras the file records is built, as
+                `auto` and `smc-pin tune` do: `GainsFile.regressor_for`).
             path: the file (see `smc_pin.controllers.gains_file`): its `AutoGains`, the
                 `[observer]` (if any) the controller's `StateObserver`.
+            nominal: with a `Robot`, the identification the gains were tuned with (a study
+                whose campaign names one): the regressor is then built on its identified arm.
 
         Raises:
             ConfigurationError: a file for another controller or regressor, or malformed.
         """
-        if isinstance(regressor, Robot):
-            regressor = SlotineLiRegressor(regressor, "base")
         file = read_gains(path)
+        regressor = file.regressor_for(regressor, nominal)
         file.check(cls.__name__, regressor)
         return cls.from_auto_gains(regressor, file.gains)
 

@@ -98,6 +98,7 @@ class SimInterface:
         self._open = False
         self._started = False
         self._tau = np.zeros(robot.nv)
+        self._landed = np.zeros(robot.nv)  # the torque on the joints over the last period
         self._held = np.zeros(robot.nv)
         self.ticks = 0
         self.missed_ticks = 0
@@ -132,6 +133,7 @@ class SimInterface:
         self._t = 0.0
         self._tau[:] = 0.0 if self.compensates_gravity else bias
         self._held = self._tau.copy()
+        self._landed[:] = bias  # held at rest before the start
         self._open, self._started = True, False
         self.ticks = self.missed_ticks = 0
         return self
@@ -146,7 +148,9 @@ class SimInterface:
 
     def _measure(self) -> JointState:
         q, v = self._sense.measure(self._q, self._v)
-        return JointState(np.array(q, dtype=float), np.array(v, dtype=float), self._t, 1.0)
+        return JointState(
+            np.array(q, dtype=float), np.array(v, dtype=float), self._t, 1.0, self._landed.copy()
+        )
 
     def held_torque(self) -> np.ndarray:
         """The command the arm is held with before the first `write` `(nv,)` [N·m].
@@ -171,6 +175,7 @@ class SimInterface:
             g = pin.computeGeneralizedGravity(self.robot.model, self._data, self._q)
             tau = tau + np.asarray(g)
         landed = self._drive.apply(self._sense.actuate(tau))
+        self._landed[:] = landed
         self.plant.advance(landed, self.control_period)
         q, v = self.plant.read()
         self._q, self._v = np.array(q, dtype=float), np.array(v, dtype=float)

@@ -57,6 +57,7 @@ def trial_gains(
     sensor: Any,
     cartesian: bool,
     actuator: Any = None,
+    nominal: Any = None,
 ) -> AutoGains:
     """`auto`'s gains scaled by `factors` (missing factors are 1): `AutoGains.scaled`.
 
@@ -64,13 +65,17 @@ def trial_gains(
     state; in task space `AutoGains.for_task_space`), and `torque_bandwidth` and
     `max_reaching_velocity` may be scaled too. The trial's controller is
     `JointSMC.from_auto_gains(regressor, gains)` (`CartesianSMC.from_auto_gains`), and the
-    study's best_gains.toml holds these gains exactly.
+    study's best_gains.toml holds these gains exactly. `nominal` (an identification,
+    `EpisodeSetup.nominal`) gives θ₀ as in `JointSMC.auto(..., nominal=...)`
+    (`AutoGains.design`), the regressor being the identified arm's (`auto_regressor`).
 
     Returns:
         The gains, their observer included (its bandwidth scaled by `observer_bandwidth`);
         with `cartesian`, made fit for the task space, the posture gain scaled last.
     """
-    design = AutoGains.design(regressor, control_dt, q_ref=q_ref, sensor=sensor, actuator=actuator)
+    design = AutoGains.design(
+        regressor, control_dt, q_ref=q_ref, sensor=sensor, actuator=actuator, nominal=nominal
+    )
     joint_factors = {k: v for k, v in factors.items() if k != "posture_gain"}
     gains = design.scaled(joint_factors)
     if cartesian:
@@ -95,6 +100,7 @@ class TrialController:
         gains = trial_gains(
             setup.regressor, ep.control_dt, self.factors, q_ref=setup.q_ref,
             sensor=setup.sensor, cartesian=cartesian, actuator=setup.actuator,
+            nominal=setup.nominal,
         )  # fmt: skip
         if cartesian:
             frame = setup.robot.end_effector_frame
